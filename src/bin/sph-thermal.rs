@@ -1,0 +1,294 @@
+//! The command-line tool: `check`, `run` and `bench` a case. A thin layer over the library.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+
+use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use sph_thermal::{Case, Solver};
+
+/// Counts heap bytes so the benchmark can report peak memory per particle.
+struct CountingAlloc;
+
+static CURRENT: AtomicUsize = AtomicUsize::new(0);
+static PEAK: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for CountingAlloc {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        let p = unsafe { System.alloc(layout) };
+        if !p.is_null() {
+            let now = CURRENT.fetch_add(layout.size(), Ordering::Relaxed) + layout.size();
+            PEAK.fetch_max(now, Ordering::Relaxed);
+        }
+        p
+    }
+
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) };
+        CURRENT.fetch_sub(layout.size(), Ordering::Relaxed);
+    }
+}
+
+#[global_allocator]
+static ALLOC: CountingAlloc = CountingAlloc;
+
+fn reset_peak() {
+    PEAK.store(CURRENT.load(Ordering::Relaxed), Ordering::Relaxed);
+}
+
+#[derive(Parser)]
+#[command(
+    version,
+    about = "SPH heat-transfer solver (Cleary-Monaghan energy equation)"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+    /// Worker threads (default: all cores).
+    #[arg(long, global = true)]
+    threads: Option<usize>,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Validate a case and print particle counts, time step and memory estimate.
+    Check {
+        case: PathBuf,
+        /// Power iterations for the measured stability limit (0 to skip).
+        #[arg(long, default_value_t = 200)]
+        stability_iterations: usize,
+    },
+    /// Simulate a case to its end time, writing monitors (CSV) and particles (VTK).
+    Run {
+        case: PathBuf,
+        /// Output directory (default: the case's output.directory, relative to the case file).
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+        /// No progress bar.
+        #[arg(short, long)]
+        quiet: bool,
+    },
+    /// Time the step loop of benchmark cases with one thread and with all threads.
+    Bench {
+        /// Case files (default: every .toml in benches/cases).
+        cases: Vec<PathBuf>,
+        /// Steps timed per case and thread count.
+        #[arg(long, default_value_t = 20)]
+        steps: u64,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    if let Some(n) = cli.threads {
+        if let Err(e) = rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+        {
+            eprintln!("error: cannot start {n} threads: {e}");
+            return ExitCode::FAILURE;
+        }
+    }
+    let result = match cli.command {
+        Command::Check {
+            case,
+            stability_iterations,
+        } => check(&case, stability_iterations),
+        Command::Run {
+            case,
+            output,
+            quiet,
+        } => run(&case, output, quiet),
+        Command::Bench { cases, steps } => bench(cases, steps),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+type Result<T> = std::result::Result<T, Box<dyn std::error::Error + Send + Sync>>;
+
+fn check(path: &Path, iterations: usize) -> Result<()> {
+    let case = Case::load(path)?;
+    let solver = Solver::new(case)?;
+    let info = solver.setup_info();
+    let sim = &solver.case().simulation;
+    println!("case: {}", path.display());
+    println!(
+        "dimension {}D, dx = {} m, h = {} m ({} dx), kernel {:?}",
+        sim.dimension, sim.dx, info.h, sim.h_factor, sim.kernel
+    );
+    let total: usize = info.particles_per_phase.iter().map(|p| p.1).sum();
+    println!("particles: {total}");
+    for ((name, n), phase) in info.particles_per_phase.iter().zip(&solver.case().phases) {
+        let mode = if phase.kind.is_wall() {
+            if phase.evolve_temp {
+                ", evolving temperature"
+            } else {
+                ", fixed temperature"
+            }
+        } else {
+            ""
+        };
+        println!("  {name:<20} {:<10} {n:>10}{mode}", phase.kind.as_str());
+    }
+    if !sim.energy_transport {
+        println!("energy_transport = false: the energy equation is not solved");
+    } else {
+        println!(
+            "pair interactions: {} ({:.1} per particle), laplacian correction {:.5}",
+            info.pairs,
+            info.pairs as f64 / total as f64,
+            info.laplacian_scale
+        );
+        let steps = ((sim.end_time - sim.start_time) / info.dt).ceil();
+        println!(
+            "time step: {:.6e} s = dt_factor {} x min(rho cp h^2/k) = {:.6e} s; {steps} steps to the end time",
+            info.dt, sim.dt_factor, info.diffusion_time
+        );
+        let pos = solver.positivity_limit();
+        println!(
+            "  maximum-principle limit: {:.6e} s (dt_factor {:.3})",
+            pos,
+            pos / info.diffusion_time
+        );
+        if iterations > 0 {
+            let lim = solver.stability_limit(iterations);
+            println!(
+                "  measured stability limit (power iteration, {iterations} its): {:.6e} s (dt_factor {:.3})",
+                lim,
+                lim / info.diffusion_time
+            );
+        }
+    }
+    println!(
+        "memory: {:.1} MiB ({:.0} bytes per particle)",
+        info.bytes as f64 / (1 << 20) as f64,
+        info.bytes as f64 / total as f64
+    );
+    Ok(())
+}
+
+fn run(path: &Path, output: Option<PathBuf>, quiet: bool) -> Result<()> {
+    let case = Case::load(path)?;
+    let out_dir = output.unwrap_or_else(|| case.output_dir());
+    let (start, end) = (case.simulation.start_time, case.simulation.end_time);
+    let mut solver = Solver::new(case)?;
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(1000)
+    };
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {percent:>3}% t = {msg} [{elapsed} < {eta}]")
+            .expect("valid template"),
+    );
+    let t0 = Instant::now();
+    let summary = sph_thermal::run::run(&mut solver, &out_dir, |t| {
+        bar.set_position(((t - start) / (end - start) * 1000.0) as u64);
+        bar.set_message(format!("{t:.4e} s"));
+    })?;
+    bar.finish_and_clear();
+    let secs = t0.elapsed().as_secs_f64();
+    let n = solver.particles().len();
+    println!(
+        "{} steps, {n} particles, {secs:.2} s ({:.3e} particle-steps/s)",
+        summary.steps,
+        (summary.steps as f64 * n as f64) / secs
+    );
+    let m = &summary.final_monitors;
+    println!(
+        "t = {:.6e} s, thermal energy {:.6e} J",
+        m.time, m.thermal_energy
+    );
+    for w in &m.walls {
+        println!(
+            "  wall {:<16} Q = {:+.4e} W  E = {:+.4e} J  T_mean = {:.4} K  A = {:.4e} m^2  q = {:+.4e} W/m^2  htc = {:.4e} W/m^2/K",
+            w.name, w.heat_flow, w.energy, w.t_mean, w.area, w.heat_flux, w.htc
+        );
+    }
+    for f in &m.fluids {
+        println!(
+            "  fluid {:<15} T_mean = {:.4} K  T_min = {:.4} K  T_max = {:.4} K",
+            f.name, f.t_mean, f.t_min, f.t_max
+        );
+    }
+    println!(
+        "wrote {}/monitors.csv and {} VTK files (particles.pvd)",
+        out_dir.display(),
+        summary.vtk_files
+    );
+    Ok(())
+}
+
+fn bench(mut cases: Vec<PathBuf>, steps: u64) -> Result<()> {
+    if cases.is_empty() {
+        let dir = Path::new("benches/cases");
+        let mut found: Vec<PathBuf> = std::fs::read_dir(dir)
+            .map_err(|e| format!("cannot list {}: {e}", dir.display()))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+            .collect();
+        found.sort();
+        cases = found;
+    }
+    let all = std::thread::available_parallelism().map_or(1, |n| n.get());
+    println!(
+        "{:<28} {:>8} {:>10} {:>6} {:>9} {:>14} {:>14} {:>10} {:>10}",
+        "case",
+        "threads",
+        "particles",
+        "steps",
+        "loop [s]",
+        "part-steps/s",
+        "pairs/s",
+        "peak B/p",
+        "held B/p"
+    );
+    for path in &cases {
+        let case = Case::load(path)?;
+        let name = path.file_stem().unwrap_or_default().to_string_lossy();
+        for threads in [1, all] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()?;
+            pool.install(|| -> Result<()> {
+                reset_peak();
+                let base = CURRENT.load(Ordering::Relaxed);
+                let mut solver = Solver::new(case.clone())?;
+                let n = solver.particles().len();
+                let pairs = solver.conduction().pairs();
+                let dt = solver.dt_max();
+                let t0 = Instant::now();
+                for _ in 0..steps {
+                    solver.step(dt);
+                }
+                let secs = t0.elapsed().as_secs_f64();
+                let peak = PEAK.load(Ordering::Relaxed) - base;
+                let held = CURRENT.load(Ordering::Relaxed) - base;
+                println!(
+                    "{:<28} {:>8} {:>10} {:>6} {:>9.3} {:>14.4e} {:>14.4e} {:>10.0} {:>10.0}",
+                    name,
+                    threads,
+                    n,
+                    steps,
+                    secs,
+                    (n as f64 * steps as f64) / secs,
+                    (pairs as f64 * steps as f64) / secs,
+                    peak as f64 / n as f64,
+                    held as f64 / n as f64
+                );
+                drop(solver);
+                Ok(())
+            })?;
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,123 @@
+//! Serde mirror of the TOML case file. Unknown keys are rejected by serde (with line and
+//! column); values that need checking keep their span for located errors.
+
+use serde::Deserialize;
+use toml::Spanned;
+
+use super::{Field, KernelKind, PhaseKind};
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CaseFile {
+    pub simulation: SimulationFile,
+    #[serde(default)]
+    pub output: Option<OutputFile>,
+    pub domain: DomainFile,
+    #[serde(default, rename = "phase")]
+    pub phases: Vec<Spanned<PhaseFile>>,
+    #[serde(default, rename = "region")]
+    pub regions: Vec<Spanned<RegionFile>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimulationFile {
+    pub dimension: Spanned<i64>,
+    pub dx: Spanned<f64>,
+    pub end_time: Spanned<f64>,
+    #[serde(default)]
+    pub start_time: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub energy_transport: bool,
+    #[serde(default)]
+    pub kernel: KernelKind,
+    #[serde(default)]
+    pub h_factor: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub dt_factor: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub eta_factor: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub laplacian_correction: Option<bool>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutputFile {
+    #[serde(default)]
+    pub directory: Option<String>,
+    #[serde(default)]
+    pub fields: Option<Spanned<Vec<Field>>>,
+    #[serde(default)]
+    pub vtk_interval: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub monitor_interval: Option<Spanned<f64>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DomainFile {
+    pub lo: Spanned<Vec<f64>>,
+    pub hi: Spanned<Vec<f64>>,
+    #[serde(default)]
+    pub periodic: Option<Spanned<Vec<bool>>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PhaseFile {
+    pub name: Spanned<String>,
+    #[serde(rename = "type")]
+    pub kind: PhaseKind,
+    pub rho_0: Spanned<f64>,
+    pub temp_0: Spanned<f64>,
+    pub heat_cap: Spanned<f64>,
+    pub heat_cond: Spanned<f64>,
+    #[serde(default)]
+    pub evolve_temp: Option<Spanned<bool>>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ShapeKind {
+    Box,
+    Cylinder,
+    Sphere,
+    Csv,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AxisName {
+    X,
+    Y,
+    Z,
+}
+
+/// One table for every shape; which keys a shape takes is checked in `validate`, so that a
+/// key that belongs to another shape gets an error that says so.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RegionFile {
+    #[serde(default)]
+    pub phase: Option<Spanned<String>>,
+    pub shape: ShapeKind,
+    #[serde(default)]
+    pub lo: Option<Spanned<Vec<f64>>>,
+    #[serde(default)]
+    pub hi: Option<Spanned<Vec<f64>>>,
+    #[serde(default)]
+    pub center: Option<Spanned<Vec<f64>>>,
+    #[serde(default)]
+    pub radius: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub axis: Option<Spanned<AxisName>>,
+    #[serde(default)]
+    pub length: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub file: Option<Spanned<String>>,
+    #[serde(default)]
+    pub shell: Option<Spanned<i64>>,
+    #[serde(default)]
+    pub temp_init: Option<Spanned<String>>,
+}

@@ -1,0 +1,594 @@
+//! Checks a parsed case file against the rules of the seed and of physics, and builds the
+//! validated [`Case`]. Every error names the key, the value and what was expected.
+
+use std::path::Path;
+
+use toml::Spanned;
+
+use super::error::{CaseError, Reporter};
+use super::file::{AxisName, CaseFile, RegionFile, ShapeKind};
+use super::{Axis, Case, Domain, Expr, Field, Output, Phase, PhaseKind, Region, Shape, Simulation};
+
+type Result<T> = std::result::Result<T, CaseError>;
+
+fn span<T>(s: &Spanned<T>) -> Option<std::ops::Range<usize>> {
+    Some(s.span())
+}
+
+impl Reporter<'_> {
+    fn positive(&self, v: &Spanned<f64>, key: &str, unit: &str) -> Result<f64> {
+        let x = *v.get_ref();
+        if x.is_finite() && x > 0.0 {
+            Ok(x)
+        } else {
+            Err(self.at(
+                span(v),
+                key,
+                format!("{x} is not allowed: expected a finite value > 0 {unit}"),
+            ))
+        }
+    }
+
+    fn finite(&self, v: &Spanned<f64>, key: &str) -> Result<f64> {
+        let x = *v.get_ref();
+        if x.is_finite() {
+            Ok(x)
+        } else {
+            Err(self.at(span(v), key, format!("{x} is not a finite number")))
+        }
+    }
+
+    /// A coordinate vector with exactly `dim` entries, padded with 0 to three.
+    fn vector(&self, v: &Spanned<Vec<f64>>, key: &str, dim: usize) -> Result<[f64; 3]> {
+        let xs = v.get_ref();
+        if xs.len() != dim {
+            return Err(self.at(
+                span(v),
+                key,
+                format!(
+                    "has {} components, expected {dim} (simulation.dimension = {dim})",
+                    xs.len()
+                ),
+            ));
+        }
+        if let Some(bad) = xs.iter().find(|x| !x.is_finite()) {
+            return Err(self.at(span(v), key, format!("component {bad} is not finite")));
+        }
+        let mut out = [0.0; 3];
+        out[..dim].copy_from_slice(xs);
+        Ok(out)
+    }
+}
+
+/// Phase names become FMI variable names (`oil.T_mean`): identifiers only.
+fn is_identifier(name: &str) -> bool {
+    let mut chars = name.chars();
+    matches!(chars.next(), Some(c) if c.is_ascii_alphabetic() || c == '_')
+        && chars.all(|c| c.is_ascii_alphanumeric() || c == '_')
+}
+
+pub(super) fn validate(raw: CaseFile, src: &str, origin: &str, base_dir: &Path) -> Result<Case> {
+    let r = Reporter {
+        origin: origin.to_string(),
+        src,
+    };
+    let s = &raw.simulation;
+
+    let dimension = match *s.dimension.get_ref() {
+        d @ (2 | 3) => d as usize,
+        d => {
+            return Err(r.at(
+                span(&s.dimension),
+                "simulation.dimension",
+                format!("{d} is not allowed: expected 2 or 3"),
+            ))
+        }
+    };
+    let dx = r.positive(&s.dx, "simulation.dx", "m")?;
+    let start_time = match &s.start_time {
+        Some(t) => r.finite(t, "simulation.start_time")?,
+        None => 0.0,
+    };
+    let end_time = r.finite(&s.end_time, "simulation.end_time")?;
+    if end_time <= start_time {
+        return Err(r.at(
+            span(&s.end_time),
+            "simulation.end_time",
+            format!("{end_time} s is not after simulation.start_time = {start_time} s"),
+        ));
+    }
+    let h_factor = match &s.h_factor {
+        Some(v) => {
+            let h = r.positive(v, "simulation.h_factor", "")?;
+            if !(1.0..=3.0).contains(&h) {
+                return Err(r.at(
+                    span(v),
+                    "simulation.h_factor",
+                    format!("{h} is outside the supported range 1.0 ..= 3.0 (h / dx)"),
+                ));
+            }
+            h
+        }
+        None => 1.5,
+    };
+    let dt_factor = match &s.dt_factor {
+        Some(v) => {
+            let f = r.positive(v, "simulation.dt_factor", "")?;
+            if f > 1.0 {
+                return Err(r.at(
+                    span(v),
+                    "simulation.dt_factor",
+                    format!("{f} is above 1.0; explicit conduction is unstable well before that (see README)"),
+                ));
+            }
+            f
+        }
+        None => 0.1,
+    };
+    let eta_factor = match &s.eta_factor {
+        Some(v) => {
+            let e = r.positive(v, "simulation.eta_factor", "")?;
+            if e > 0.5 {
+                return Err(r.at(
+                    span(v),
+                    "simulation.eta_factor",
+                    format!("{e} is above 0.5: eta should be a small fraction of h"),
+                ));
+            }
+            e
+        }
+        None => 0.1,
+    };
+    let simulation = Simulation {
+        dimension,
+        dx,
+        start_time,
+        end_time,
+        energy_transport: s.energy_transport,
+        kernel: s.kernel,
+        h_factor,
+        dt_factor,
+        eta_factor,
+        laplacian_correction: s.laplacian_correction.unwrap_or(true),
+    };
+
+    let output = validate_output(&r, raw.output.as_ref(), &simulation)?;
+    let domain = validate_domain(&r, &raw, &simulation)?;
+
+    if raw.phases.is_empty() {
+        return Err(r.at(None, "phase", "the case defines no [[phase]] table"));
+    }
+    let mut phases: Vec<Phase> = Vec::with_capacity(raw.phases.len());
+    for (i, p) in raw.phases.iter().enumerate() {
+        let p = p.get_ref();
+        let key = |k: &str| format!("phase[{i}].{k}");
+        let name = p.name.get_ref();
+        if !is_identifier(name) {
+            return Err(r.at(
+                span(&p.name),
+                key("name"),
+                format!("{name:?} is not an identifier: use letters, digits and '_', starting with a letter or '_' (it becomes an FMI variable name)"),
+            ));
+        }
+        if phases.iter().any(|q| &q.name == name) {
+            return Err(r.at(
+                span(&p.name),
+                key("name"),
+                format!("{name:?} is defined twice: phase names must be unique"),
+            ));
+        }
+        let evolve_temp = match (&p.evolve_temp, p.kind) {
+            (Some(flag), PhaseKind::Fluid) => {
+                return Err(r.at(
+                    span(flag),
+                    key("evolve_temp"),
+                    format!("is set on FLUID phase {name:?}: evolve_temp applies to WALL and MOVINGWALL phases only (a FLUID always evolves)"),
+                ))
+            }
+            (Some(flag), _) => *flag.get_ref(),
+            (None, PhaseKind::Fluid) => true,
+            (None, _) => false,
+        };
+        let temp_0 = *p.temp_0.get_ref();
+        if !(temp_0.is_finite() && temp_0 > 0.0) {
+            return Err(r.at(
+                span(&p.temp_0),
+                key("temp_0"),
+                format!("{temp_0} K is not allowed: expected an absolute temperature > 0 K"),
+            ));
+        }
+        phases.push(Phase {
+            name: name.clone(),
+            kind: p.kind,
+            rho_0: r.positive(&p.rho_0, &key("rho_0"), "kg/m^3")?,
+            temp_0,
+            heat_cap: r.positive(&p.heat_cap, &key("heat_cap"), "J/kg/K")?,
+            heat_cond: r.positive(&p.heat_cond, &key("heat_cond"), "W/m/K")?,
+            evolve_temp,
+        });
+    }
+
+    if raw.regions.is_empty() {
+        return Err(r.at(
+            None,
+            "region",
+            "the case defines no [[region]] table, so it has no particles",
+        ));
+    }
+    let mut regions = Vec::with_capacity(raw.regions.len());
+    for (i, reg) in raw.regions.iter().enumerate() {
+        regions.push(validate_region(
+            &r,
+            i,
+            reg,
+            &phases,
+            &simulation,
+            &domain,
+            base_dir,
+        )?);
+    }
+
+    Ok(Case {
+        simulation,
+        output,
+        domain,
+        phases,
+        regions,
+        base_dir: base_dir.to_path_buf(),
+        origin: origin.to_string(),
+    })
+}
+
+fn validate_output(
+    r: &Reporter,
+    o: Option<&super::file::OutputFile>,
+    sim: &Simulation,
+) -> Result<Output> {
+    let duration = sim.end_time - sim.start_time;
+    let Some(o) = o else {
+        return Ok(Output {
+            directory: "output".into(),
+            fields: if sim.energy_transport {
+                vec![Field::Temperature]
+            } else {
+                vec![]
+            },
+            vtk_interval: None,
+            monitor_interval: duration / 100.0,
+        });
+    };
+    let fields = match &o.fields {
+        Some(f) => {
+            if let Some(bad) = f.get_ref().iter().find(|f| f.is_thermal()) {
+                if !sim.energy_transport {
+                    return Err(r.at(
+                        span(f),
+                        "output.fields",
+                        format!(
+                            "asks for \"{}\" but simulation.energy_transport = false: set energy_transport = true to solve the energy equation, or remove the field",
+                            bad.name()
+                        ),
+                    ));
+                }
+            }
+            let mut fields: Vec<Field> = Vec::new();
+            for x in f.get_ref() {
+                if !fields.contains(x) {
+                    fields.push(*x);
+                }
+            }
+            fields
+        }
+        None if sim.energy_transport => vec![Field::Temperature],
+        None => vec![],
+    };
+    let vtk_interval = match &o.vtk_interval {
+        Some(v) => Some(r.positive(v, "output.vtk_interval", "s")?),
+        None => None,
+    };
+    let monitor_interval = match &o.monitor_interval {
+        Some(v) => r.positive(v, "output.monitor_interval", "s")?,
+        None => duration / 100.0,
+    };
+    let directory = o.directory.clone().unwrap_or_else(|| "output".into());
+    if directory.trim().is_empty() {
+        return Err(r.at(
+            None,
+            "output.directory",
+            "is empty: expected a directory path",
+        ));
+    }
+    Ok(Output {
+        directory: directory.into(),
+        fields,
+        vtk_interval,
+        monitor_interval,
+    })
+}
+
+fn validate_domain(r: &Reporter, raw: &CaseFile, sim: &Simulation) -> Result<Domain> {
+    let d = &raw.domain;
+    let dim = sim.dimension;
+    let lo = r.vector(&d.lo, "domain.lo", dim)?;
+    let hi = r.vector(&d.hi, "domain.hi", dim)?;
+    for a in 0..dim {
+        if hi[a] <= lo[a] {
+            return Err(r.at(
+                span(&d.hi),
+                "domain.hi",
+                format!(
+                    "component {a} ({}) is not above domain.lo ({})",
+                    hi[a], lo[a]
+                ),
+            ));
+        }
+    }
+    let mut periodic = [false; 3];
+    if let Some(p) = &d.periodic {
+        if p.get_ref().len() != dim {
+            return Err(r.at(
+                span(p),
+                "domain.periodic",
+                format!(
+                    "has {} entries, expected {dim} (one per axis)",
+                    p.get_ref().len()
+                ),
+            ));
+        }
+        periodic[..dim].copy_from_slice(p.get_ref());
+        let support = 2.0 * sim.h();
+        for a in (0..dim).filter(|&a| periodic[a]) {
+            let len = hi[a] - lo[a];
+            let cells = len / sim.dx;
+            if (cells - cells.round()).abs() > 1e-6 * cells.max(1.0) {
+                return Err(r.at(
+                    span(p),
+                    "domain.periodic",
+                    format!("axis {a} is periodic but its length {len} m is not a whole number of particle spacings (dx = {})", sim.dx),
+                ));
+            }
+            if len < 2.0 * support {
+                return Err(r.at(
+                    span(p),
+                    "domain.periodic",
+                    format!("axis {a} is periodic but its length {len} m is shorter than twice the kernel support ({support} m)"),
+                ));
+            }
+        }
+    }
+    Ok(Domain { lo, hi, periodic })
+}
+
+fn validate_region(
+    r: &Reporter,
+    i: usize,
+    reg: &Spanned<RegionFile>,
+    phases: &[Phase],
+    sim: &Simulation,
+    domain: &Domain,
+    base_dir: &Path,
+) -> Result<Region> {
+    let g = reg.get_ref();
+    let key = |k: &str| format!("region[{i}].{k}");
+    let dim = sim.dimension;
+    let shape_name = match g.shape {
+        ShapeKind::Box => "box",
+        ShapeKind::Cylinder => "cylinder",
+        ShapeKind::Sphere => "sphere",
+        ShapeKind::Csv => "csv",
+    };
+
+    // Which keys each shape takes; any other present key is an error that says so.
+    let allowed: &[&str] = match g.shape {
+        ShapeKind::Box => &["lo", "hi"],
+        ShapeKind::Cylinder if dim == 3 => &["center", "radius", "axis", "length"],
+        ShapeKind::Cylinder => &["center", "radius"],
+        ShapeKind::Sphere => &["center", "radius"],
+        ShapeKind::Csv => &["file"],
+    };
+    let present: [(&str, Option<std::ops::Range<usize>>); 7] = [
+        ("lo", g.lo.as_ref().map(|v| v.span())),
+        ("hi", g.hi.as_ref().map(|v| v.span())),
+        ("center", g.center.as_ref().map(|v| v.span())),
+        ("radius", g.radius.as_ref().map(|v| v.span())),
+        ("axis", g.axis.as_ref().map(|v| v.span())),
+        ("length", g.length.as_ref().map(|v| v.span())),
+        ("file", g.file.as_ref().map(|v| v.span())),
+    ];
+    for (k, sp) in &present {
+        if sp.is_some() && !allowed.contains(k) {
+            return Err(r.at(
+                sp.clone(),
+                key(k),
+                format!(
+                    "is not a key of shape \"{shape_name}\" in {dim}D (it takes: {})",
+                    allowed.join(", ")
+                ),
+            ));
+        }
+    }
+    let region_span = Some(reg.span());
+    let need = |k: &str| -> CaseError {
+        r.at(
+            region_span.clone(),
+            key(k),
+            format!("missing: shape \"{shape_name}\" needs `{k}`"),
+        )
+    };
+
+    let phase = match (&g.phase, g.shape) {
+        (Some(p), ShapeKind::Csv) => return Err(r.at(
+            span(p),
+            key("phase"),
+            "is not used with shape \"csv\": the file's phase column names each particle's phase",
+        )),
+        (None, ShapeKind::Csv) => None,
+        (Some(p), _) => match phases.iter().position(|q| &q.name == p.get_ref()) {
+            Some(idx) => Some(idx),
+            None => {
+                return Err(r.at(
+                    span(p),
+                    key("phase"),
+                    format!(
+                        "names unknown phase {:?}; defined phases: {}",
+                        p.get_ref(),
+                        phases
+                            .iter()
+                            .map(|q| q.name.as_str())
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                ))
+            }
+        },
+        (None, _) => return Err(need("phase")),
+    };
+
+    let shape = match g.shape {
+        ShapeKind::Box => {
+            let lo = r.vector(g.lo.as_ref().ok_or_else(|| need("lo"))?, &key("lo"), dim)?;
+            let hi_s = g.hi.as_ref().ok_or_else(|| need("hi"))?;
+            let hi = r.vector(hi_s, &key("hi"), dim)?;
+            if let Some(a) = (0..dim).find(|&a| hi[a] <= lo[a]) {
+                return Err(r.at(
+                    span(hi_s),
+                    key("hi"),
+                    format!("component {a} ({}) is not above lo ({})", hi[a], lo[a]),
+                ));
+            }
+            Shape::Box { lo, hi }
+        }
+        ShapeKind::Cylinder => {
+            let center = r.vector(
+                g.center.as_ref().ok_or_else(|| need("center"))?,
+                &key("center"),
+                dim,
+            )?;
+            let radius = r.positive(
+                g.radius.as_ref().ok_or_else(|| need("radius"))?,
+                &key("radius"),
+                "m",
+            )?;
+            let (axis, length) = if dim == 3 {
+                let axis = match g.axis.as_ref().map(|a| *a.get_ref()) {
+                    Some(AxisName::X) => Axis::X,
+                    Some(AxisName::Y) => Axis::Y,
+                    Some(AxisName::Z) | None => Axis::Z,
+                };
+                let length = r.positive(
+                    g.length.as_ref().ok_or_else(|| need("length"))?,
+                    &key("length"),
+                    "m",
+                )?;
+                (axis, length)
+            } else {
+                (Axis::Z, f64::INFINITY)
+            };
+            Shape::Cylinder {
+                center,
+                radius,
+                axis,
+                length,
+            }
+        }
+        ShapeKind::Sphere => Shape::Sphere {
+            center: r.vector(
+                g.center.as_ref().ok_or_else(|| need("center"))?,
+                &key("center"),
+                dim,
+            )?,
+            radius: r.positive(
+                g.radius.as_ref().ok_or_else(|| need("radius"))?,
+                &key("radius"),
+                "m",
+            )?,
+        },
+        ShapeKind::Csv => {
+            let f = g.file.as_ref().ok_or_else(|| need("file"))?;
+            let path = base_dir.join(f.get_ref());
+            if !path.is_file() {
+                return Err(r.at(
+                    span(f),
+                    key("file"),
+                    format!("{} does not exist or is not a file", path.display()),
+                ));
+            }
+            Shape::Csv { path }
+        }
+    };
+
+    let shell = match &g.shell {
+        Some(n) if g.shape == ShapeKind::Csv => {
+            return Err(r.at(span(n), key("shell"), "is not used with shape \"csv\""))
+        }
+        Some(n) => {
+            let layers = *n.get_ref();
+            if !(1..=64).contains(&layers) {
+                return Err(r.at(
+                    span(n),
+                    key("shell"),
+                    format!("{layers} is not allowed: expected a number of particle layers from 1 to 64"),
+                ));
+            }
+            Some(layers as u32)
+        }
+        None => None,
+    };
+
+    let temp_init = match &g.temp_init {
+        Some(e) => {
+            let expr = Expr::parse(e.get_ref()).map_err(|msg| {
+                r.at(
+                    span(e),
+                    key("temp_init"),
+                    format!(
+                        "{:?} is not a valid expression of x, y, z: {msg}",
+                        e.get_ref()
+                    ),
+                )
+            })?;
+            if !sim.energy_transport {
+                return Err(r.at(
+                    span(e),
+                    key("temp_init"),
+                    "sets an initial temperature but simulation.energy_transport = false",
+                ));
+            }
+            Some(expr)
+        }
+        None => None,
+    };
+
+    // A region entirely outside the domain is always a mistake.
+    if let Shape::Box { lo, hi } = &shape {
+        if (0..dim).any(|a| hi[a] <= domain.lo[a] || lo[a] >= domain.hi[a]) {
+            return Err(r.at(
+                region_span,
+                key("lo"),
+                "the box lies entirely outside the domain",
+            ));
+        }
+    }
+
+    Ok(Region {
+        phase,
+        shape,
+        shell,
+        temp_init,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::is_identifier;
+
+    #[test]
+    fn identifiers() {
+        assert!(is_identifier("oil"));
+        assert!(is_identifier("_wall2"));
+        assert!(!is_identifier("2wall"));
+        assert!(!is_identifier("oil.T"));
+        assert!(!is_identifier("oil tank"));
+        assert!(!is_identifier(""));
+    }
+}

@@ -1,0 +1,168 @@
+//! Smoothing kernels, as types with `w` and `dw_dr`. Both have support `2h`.
+
+use std::f64::consts::PI;
+
+use crate::case::KernelKind;
+
+pub trait Kernel: Send + Sync {
+    /// Radius beyond which the kernel is zero [m].
+    fn support(&self) -> f64;
+    /// W(r).
+    fn w(&self, r: f64) -> f64;
+    /// dW/dr (negative for r > 0: the kernels decrease radially).
+    fn dw_dr(&self, r: f64) -> f64;
+}
+
+/// Wendland C2: `W = sigma (1 - q/2)^4 (2q + 1)`, `q = r/h`, support `2h`.
+#[derive(Debug, Clone, Copy)]
+pub struct WendlandC2 {
+    h: f64,
+    sigma: f64,
+}
+
+impl WendlandC2 {
+    pub fn new(h: f64, dim: usize) -> Self {
+        let sigma = match dim {
+            2 => 7.0 / (4.0 * PI * h * h),
+            _ => 21.0 / (16.0 * PI * h * h * h),
+        };
+        WendlandC2 { h, sigma }
+    }
+}
+
+impl Kernel for WendlandC2 {
+    fn support(&self) -> f64 {
+        2.0 * self.h
+    }
+
+    fn w(&self, r: f64) -> f64 {
+        let q = r / self.h;
+        if q >= 2.0 {
+            return 0.0;
+        }
+        let a = 1.0 - 0.5 * q;
+        self.sigma * a * a * a * a * (2.0 * q + 1.0)
+    }
+
+    fn dw_dr(&self, r: f64) -> f64 {
+        let q = r / self.h;
+        if q >= 2.0 {
+            return 0.0;
+        }
+        let a = 1.0 - 0.5 * q;
+        -5.0 * self.sigma * q * a * a * a / self.h
+    }
+}
+
+/// Monaghan's cubic B-spline, support `2h`.
+#[derive(Debug, Clone, Copy)]
+pub struct CubicSpline {
+    h: f64,
+    sigma: f64,
+}
+
+impl CubicSpline {
+    pub fn new(h: f64, dim: usize) -> Self {
+        let sigma = match dim {
+            2 => 10.0 / (7.0 * PI * h * h),
+            _ => 1.0 / (PI * h * h * h),
+        };
+        CubicSpline { h, sigma }
+    }
+}
+
+impl Kernel for CubicSpline {
+    fn support(&self) -> f64 {
+        2.0 * self.h
+    }
+
+    fn w(&self, r: f64) -> f64 {
+        let q = r / self.h;
+        if q < 1.0 {
+            self.sigma * (1.0 - 1.5 * q * q + 0.75 * q * q * q)
+        } else if q < 2.0 {
+            self.sigma * 0.25 * (2.0 - q).powi(3)
+        } else {
+            0.0
+        }
+    }
+
+    fn dw_dr(&self, r: f64) -> f64 {
+        let q = r / self.h;
+        let dq = if q < 1.0 {
+            -3.0 * q + 2.25 * q * q
+        } else if q < 2.0 {
+            -0.75 * (2.0 - q).powi(2)
+        } else {
+            0.0
+        };
+        self.sigma * dq / self.h
+    }
+}
+
+/// The kernel a case asks for.
+pub fn make(kind: KernelKind, h: f64, dim: usize) -> Box<dyn Kernel> {
+    match kind {
+        KernelKind::WendlandC2 => Box::new(WendlandC2::new(h, dim)),
+        KernelKind::CubicSpline => Box::new(CubicSpline::new(h, dim)),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Integral of W over its support by the midpoint rule on a fine lattice.
+    fn integral(k: &dyn Kernel, dim: usize) -> f64 {
+        let n = 200;
+        let s = k.support();
+        let d = 2.0 * s / n as f64;
+        let mut sum = 0.0;
+        for i in 0..n {
+            for j in 0..n {
+                let x = -s + (i as f64 + 0.5) * d;
+                let y = -s + (j as f64 + 0.5) * d;
+                if dim == 2 {
+                    sum += k.w((x * x + y * y).sqrt()) * d * d;
+                } else {
+                    for l in 0..n {
+                        let z = -s + (l as f64 + 0.5) * d;
+                        sum += k.w((x * x + y * y + z * z).sqrt()) * d * d * d;
+                    }
+                }
+            }
+        }
+        sum
+    }
+
+    #[test]
+    fn kernels_are_normalised() {
+        for dim in [2, 3] {
+            for k in [
+                make(KernelKind::WendlandC2, 0.1, dim),
+                make(KernelKind::CubicSpline, 0.1, dim),
+            ] {
+                let i = integral(k.as_ref(), dim);
+                // Midpoint rule on 200^d cells: error well below 1e-3.
+                assert!((i - 1.0).abs() < 1e-3, "dim {dim}: integral {i}");
+            }
+        }
+    }
+
+    #[test]
+    fn derivative_matches_finite_difference() {
+        for k in [
+            make(KernelKind::WendlandC2, 0.3, 3),
+            make(KernelKind::CubicSpline, 0.3, 2),
+        ] {
+            for r in [0.05, 0.2, 0.31, 0.45, 0.59] {
+                let e = 1e-6;
+                let fd = (k.w(r + e) - k.w(r - e)) / (2.0 * e);
+                assert!((fd - k.dw_dr(r)).abs() < 1e-6 * k.dw_dr(0.2).abs(), "r {r}");
+                assert!(k.dw_dr(r) < 0.0);
+            }
+            assert_eq!(k.w(0.6), 0.0);
+            assert_eq!(k.dw_dr(0.61), 0.0);
+        }
+    }
+}

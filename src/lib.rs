@@ -1,0 +1,21 @@
+//! sph-thermal: an SPH heat-transfer solver (Cleary–Monaghan energy equation with the harmonic
+//! mean of conductivities), built to be stepped by system simulators as an FMI 2.0 FMU.
+//!
+//! Layers, from what a user writes to what they read back:
+//! [`case`] (TOML, validated) -> [`geometry`] (particles) -> [`solver`] (the step loop over
+//! [`physics`] terms, with [`neighbours`] and [`kernel`]) -> [`monitors`] and [`output`].
+
+pub mod case;
+pub mod geometry;
+pub mod kernel;
+pub mod monitors;
+pub mod neighbours;
+pub mod output;
+pub mod particles;
+pub mod physics;
+pub mod run;
+pub mod solver;
+
+pub use case::{Case, CaseError};
+pub use monitors::Monitors;
+pub use solver::{Solver, SolverError};

@@ -1,0 +1,207 @@
+//! What a user watches: per wall its heat flow, energy, temperatures, wetted area, heat flux
+//! and heat transfer coefficient; per fluid its temperature range; the total thermal energy.
+//!
+//! **Wetted area.** With the wall's colour `chi_w(x) = sum_{j in w} V_j W(x - x_j)` (about 1 in
+//! the wall, 0 outside), `|grad chi_w|` integrates to the contact area over a band of one kernel
+//! support on either side of the interface. Half of it lies on each side, so
+//!
+//! ```text
+//! A_w = sum_{i not in w} V_i g_i + sum_{j in w} V_j g_j,
+//! g_i = | sum_{j in w}     V_j grad W_ij |   (i outside the wall),
+//! g_j = | sum_{i not in w} V_i grad W_ji |   (j in the wall),
+//! ```
+//!
+//! counts both halves with the particles that are there. It is the area in contact with every
+//! other phase (fluid or another wall), the same set that `Q` flows into.
+//!
+//! **Reference temperatures.** The weights `V g` are concentrated within one support of the
+//! interface. `T_ref` is the `V g`-weighted mean temperature of the particles outside the wall,
+//! `T_surface` that of the wall's own particles, and `htc = q / (T_surface - T_ref)`.
+
+use rayon::prelude::*;
+
+use crate::kernel::Kernel;
+use crate::neighbours::CellList;
+use crate::particles::Particles;
+
+/// Interface weights of one wall phase, built once while particles do not move.
+#[derive(Debug, Clone, Default)]
+pub struct WallSurface {
+    pub phase: u16,
+    /// Wall particles with neighbours in other phases (where its heat flow passes).
+    pub interface: Vec<u32>,
+    /// (particle, V g) for the wall's own particles near the interface.
+    pub inside: Vec<(u32, f64)>,
+    /// (particle, V g) for other particles near the wall.
+    pub outside: Vec<(u32, f64)>,
+    pub area: f64,
+}
+
+impl WallSurface {
+    pub fn build(parts: &Particles, cells: &CellList, kernel: &dyn Kernel, phase: u16) -> Self {
+        let weights: Vec<(u32, f64, bool)> = (0..parts.len())
+            .into_par_iter()
+            .filter_map(|i| {
+                let mine = parts.phase[i] == phase;
+                let mut g = [0.0; 3];
+                let mut touches = false;
+                cells.for_each_neighbour(parts, i, |j, d, r2| {
+                    if (parts.phase[j] == phase) == mine {
+                        return;
+                    }
+                    touches = true;
+                    let r = r2.sqrt();
+                    let s = parts.volume(j) * kernel.dw_dr(r) / r;
+                    for a in 0..3 {
+                        g[a] += s * d[a];
+                    }
+                });
+                touches.then(|| {
+                    let g = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+                    (i as u32, parts.volume(i) * g, mine)
+                })
+            })
+            .collect();
+        let inside: Vec<(u32, f64)> = weights.iter().filter(|w| w.2).map(|w| (w.0, w.1)).collect();
+        let outside: Vec<(u32, f64)> = weights
+            .iter()
+            .filter(|w| !w.2)
+            .map(|w| (w.0, w.1))
+            .collect();
+        let area = inside.iter().chain(&outside).map(|w| w.1).sum();
+        WallSurface {
+            phase,
+            interface: inside.iter().map(|w| w.0).collect(),
+            inside,
+            outside,
+            area,
+        }
+    }
+
+    fn weighted_temp(list: &[(u32, f64)], temp: &[f64]) -> f64 {
+        let (s, w) = list.iter().fold((0.0, 0.0), |(s, w), &(i, g)| {
+            (s + g * temp[i as usize], w + g)
+        });
+        if w > 0.0 {
+            s / w
+        } else {
+            f64::NAN
+        }
+    }
+
+    pub fn t_surface(&self, temp: &[f64]) -> f64 {
+        Self::weighted_temp(&self.inside, temp)
+    }
+
+    pub fn t_ref(&self, temp: &[f64]) -> f64 {
+        Self::weighted_temp(&self.outside, temp)
+    }
+
+    pub fn bytes(&self) -> usize {
+        self.interface.capacity() * 4 + (self.inside.capacity() + self.outside.capacity()) * 16
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct WallMonitor {
+    pub name: String,
+    /// Heat flow from the wall into everything else [W] (positive: the wall heats).
+    pub heat_flow: f64,
+    /// Cumulative energy that left the wall since the start [J].
+    pub energy: f64,
+    /// Mass-weighted mean temperature [K].
+    pub t_mean: f64,
+    /// Interface-weighted wall temperature [K].
+    pub t_surface: f64,
+    /// Wetted area [m^2] (2D: per metre of depth).
+    pub area: f64,
+    /// Mean heat flux Q / A [W/m^2].
+    pub heat_flux: f64,
+    /// Near-wall reference temperature of the surroundings [K].
+    pub t_ref: f64,
+    /// q / (T_surface - T_ref) [W/m^2/K].
+    pub htc: f64,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct FluidMonitor {
+    pub name: String,
+    pub t_mean: f64,
+    pub t_min: f64,
+    pub t_max: f64,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Monitors {
+    pub time: f64,
+    /// sum m cp T over every particle [J].
+    pub thermal_energy: f64,
+    pub walls: Vec<WallMonitor>,
+    pub fluids: Vec<FluidMonitor>,
+}
+
+impl Monitors {
+    /// Column names of [`Monitors::values`], in order.
+    pub fn columns(&self) -> Vec<String> {
+        let mut c = vec!["time".to_string(), "thermal_energy".to_string()];
+        for w in &self.walls {
+            for f in ["Q", "E", "T_mean", "T_surface", "A", "q", "T_ref", "htc"] {
+                c.push(format!("{}.{f}", w.name));
+            }
+        }
+        for f in &self.fluids {
+            for k in ["T_mean", "T_min", "T_max"] {
+                c.push(format!("{}.{k}", f.name));
+            }
+        }
+        c
+    }
+
+    pub fn values(&self) -> Vec<f64> {
+        let mut v = vec![self.time, self.thermal_energy];
+        for w in &self.walls {
+            v.extend([
+                w.heat_flow,
+                w.energy,
+                w.t_mean,
+                w.t_surface,
+                w.area,
+                w.heat_flux,
+                w.t_ref,
+                w.htc,
+            ]);
+        }
+        for f in &self.fluids {
+            v.extend([f.t_mean, f.t_min, f.t_max]);
+        }
+        v
+    }
+
+    pub fn wall(&self, name: &str) -> Option<&WallMonitor> {
+        self.walls.iter().find(|w| w.name == name)
+    }
+
+    pub fn fluid(&self, name: &str) -> Option<&FluidMonitor> {
+        self.fluids.iter().find(|f| f.name == name)
+    }
+}
+
+/// Mass-weighted mean, minimum and maximum temperature of the particles of `phase`.
+pub fn phase_temperatures(parts: &Particles, phase: u16) -> (f64, f64, f64) {
+    let (mt, m, lo, hi) = (0..parts.len())
+        .into_par_iter()
+        .filter(|&i| parts.phase[i] == phase)
+        .map(|i| {
+            (
+                parts.mass[i] * parts.temp[i],
+                parts.mass[i],
+                parts.temp[i],
+                parts.temp[i],
+            )
+        })
+        .reduce(
+            || (0.0, 0.0, f64::INFINITY, f64::NEG_INFINITY),
+            |a, b| (a.0 + b.0, a.1 + b.1, a.2.min(b.2), a.3.max(b.3)),
+        );
+    (mt / m, lo, hi)
+}

@@ -1,0 +1,109 @@
+//! Struct-of-arrays particle storage: one contiguous vector per field, so the step loop streams
+//! through memory and rayon splits it without locks.
+
+/// All particles of a case. Index `i` refers to the same particle in every vector.
+#[derive(Debug, Clone, Default)]
+pub struct Particles {
+    pub dimension: usize,
+    pub x: Vec<f64>,
+    pub y: Vec<f64>,
+    /// Zero in 2D.
+    pub z: Vec<f64>,
+    /// Index into the case's phases.
+    pub phase: Vec<u16>,
+    /// Stable particle number (order of generation), kept through spatial sorting.
+    pub id: Vec<u32>,
+    pub mass: Vec<f64>,
+    pub rho: Vec<f64>,
+    pub heat_cap: Vec<f64>,
+    pub heat_cond: Vec<f64>,
+    pub temp: Vec<f64>,
+    /// dT/dt from the last evaluation of the energy equation [K/s].
+    pub temp_rate: Vec<f64>,
+    /// Whether the particle integrates its temperature (FLUID, or a wall with evolve_temp).
+    pub evolve: Vec<bool>,
+}
+
+impl Particles {
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+
+    pub fn position(&self, i: usize) -> [f64; 3] {
+        [self.x[i], self.y[i], self.z[i]]
+    }
+
+    /// Volume m / rho [m^3] (area in 2D).
+    pub fn volume(&self, i: usize) -> f64 {
+        self.mass[i] / self.rho[i]
+    }
+
+    /// Heat capacity m cp [J/K].
+    pub fn capacity(&self, i: usize) -> f64 {
+        self.mass[i] * self.heat_cap[i]
+    }
+
+    /// Total thermal energy sum m cp T [J].
+    pub fn thermal_energy(&self) -> f64 {
+        use rayon::prelude::*;
+        (0..self.len())
+            .into_par_iter()
+            .map(|i| self.capacity(i) * self.temp[i])
+            .sum()
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    pub fn push(
+        &mut self,
+        pos: [f64; 3],
+        phase: u16,
+        mass: f64,
+        rho: f64,
+        heat_cap: f64,
+        heat_cond: f64,
+        temp: f64,
+        evolve: bool,
+    ) {
+        self.id.push(self.x.len() as u32);
+        self.x.push(pos[0]);
+        self.y.push(pos[1]);
+        self.z.push(pos[2]);
+        self.phase.push(phase);
+        self.mass.push(mass);
+        self.rho.push(rho);
+        self.heat_cap.push(heat_cap);
+        self.heat_cond.push(heat_cond);
+        self.temp.push(temp);
+        self.temp_rate.push(0.0);
+        self.evolve.push(evolve);
+    }
+
+    /// Reorders every field so that new index `n` holds old particle `order[n]`.
+    pub fn permute(&mut self, order: &[usize]) {
+        fn apply<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
+            *v = order.iter().map(|&i| v[i]).collect();
+        }
+        apply(&mut self.x, order);
+        apply(&mut self.y, order);
+        apply(&mut self.z, order);
+        apply(&mut self.phase, order);
+        apply(&mut self.id, order);
+        apply(&mut self.mass, order);
+        apply(&mut self.rho, order);
+        apply(&mut self.heat_cap, order);
+        apply(&mut self.heat_cond, order);
+        apply(&mut self.temp, order);
+        apply(&mut self.temp_rate, order);
+        apply(&mut self.evolve, order);
+    }
+
+    /// Bytes held by the particle arrays.
+    pub fn bytes(&self) -> usize {
+        let n = self.x.capacity();
+        n * (10 * std::mem::size_of::<f64>() + 2 + 4 + 1)
+    }
+}

@@ -1,0 +1,252 @@
+//! The SPH energy equation in the Cleary–Monaghan form (physics.md §1):
+//!
+//! ```text
+//! m_i cp_i dT_i/dt = sum_j a_ij (T_j - T_i),
+//! a_ij = 4 m_i m_j / (rho_i rho_j) * k_i k_j / (k_i + k_j) * (-F_ij) * c,
+//! F_ij = (r_ij . grad_i W_ij) / (|r_ij|^2 + eta^2)
+//! ```
+//!
+//! `a_ij` is built from symmetric sub-expressions only, so `a_ij == a_ji` bit for bit and the
+//! heat one particle gains is exactly what its partner loses. `c` is the optional lattice
+//! correction (see [`laplacian_scale`]); it is one number for the whole case, so it keeps the
+//! symmetry.
+//!
+//! Particles do not move yet, so the pair coefficients are built once into a CSR list. Each
+//! row holds first the neighbours of the particle's own phase, then those of other phases (the
+//! "cross" segment): the cross sums give the heat flow between phases (wall heat flow) for free.
+
+use rayon::prelude::*;
+
+use crate::kernel::Kernel;
+use crate::neighbours::CellList;
+use crate::particles::Particles;
+
+/// Pair coefficients of the energy equation, row by particle.
+#[derive(Debug, Clone, Default)]
+pub struct Conduction {
+    /// Row `i` is `offset[i]..offset[i + 1]`.
+    offset: Vec<usize>,
+    /// Start of row `i`'s cross-phase segment.
+    split: Vec<usize>,
+    neighbour: Vec<u32>,
+    coef: Vec<f64>,
+    /// 1 / (m cp) for particles that evolve, 0 for fixed ones.
+    inv_capacity: Vec<f64>,
+}
+
+/// `F(r) = r dW/dr / (r^2 + eta^2)`: the scalar in the pair term, negative inside the support.
+#[inline]
+pub fn pair_factor(kernel: &dyn Kernel, r2: f64, eta2: f64) -> f64 {
+    let r = r2.sqrt();
+    r * kernel.dw_dr(r) / (r2 + eta2)
+}
+
+/// The factor that makes the discrete operator exact for a quadratic temperature field on the
+/// initial lattice (spacing `dx`) in the interior: `c = -1 / sum_j V_j x_j^2 F(r_j)`.
+///
+/// On a lattice the second moment of the kernel term differs from its continuum value (-1) by
+/// a few per cent that depend on `h/dx` and `eta` but not on `dx`, so without it the error
+/// stalls at a diffusivity error of that size under refinement at fixed `h/dx`.
+pub fn laplacian_scale(kernel: &dyn Kernel, dx: f64, dim: usize, eta2: f64) -> f64 {
+    let n = (kernel.support() / dx).ceil() as i64 + 1;
+    let vol = dx.powi(dim as i32);
+    let kz = if dim == 3 { n } else { 0 };
+    let mut m = 0.0;
+    for k in -kz..=kz {
+        for j in -n..=n {
+            for i in -n..=n {
+                let x = i as f64 * dx;
+                let r2 = x * x + (j as f64 * dx).powi(2) + (k as f64 * dx).powi(2);
+                if r2 == 0.0 || r2 >= kernel.support().powi(2) {
+                    continue;
+                }
+                m += vol * x * x * pair_factor(kernel, r2, eta2);
+            }
+        }
+    }
+    -1.0 / m
+}
+
+/// The pair coefficient `a_ij` (symmetric in i and j, bit for bit).
+#[inline]
+pub fn pair_coefficient(parts: &Particles, i: usize, j: usize, factor: f64, scale: f64) -> f64 {
+    let (ki, kj) = (parts.heat_cond[i], parts.heat_cond[j]);
+    let masses = parts.mass[i] * parts.mass[j];
+    let densities = parts.rho[i] * parts.rho[j];
+    let conductivity = (ki * kj) / (ki + kj);
+    4.0 * (masses / densities) * conductivity * (-factor) * scale
+}
+
+impl Conduction {
+    /// Builds the pair list of every particle from the cell list (particles sorted by it).
+    pub fn build(
+        parts: &Particles,
+        cells: &CellList,
+        kernel: &dyn Kernel,
+        eta2: f64,
+        scale: f64,
+    ) -> Self {
+        let n = parts.len();
+        // Pass 1: row lengths, to size the CSR arrays exactly.
+        let counts: Vec<usize> = (0..n)
+            .into_par_iter()
+            .map(|i| {
+                let mut c = 0;
+                cells.for_each_neighbour(parts, i, |_, _, _| c += 1);
+                c
+            })
+            .collect();
+        let mut offset = Vec::with_capacity(n + 1);
+        offset.push(0);
+        for c in &counts {
+            offset.push(offset.last().unwrap() + c);
+        }
+        let total = offset[n];
+        let mut neighbour = vec![0u32; total];
+        let mut coef = vec![0.0f64; total];
+        let mut split = vec![0usize; n];
+
+        // Pass 2: fill each row in place, own phase first.
+        let mut rows: Vec<(&mut [u32], &mut [f64])> = Vec::with_capacity(n);
+        {
+            let (mut nb, mut cf) = (&mut neighbour[..], &mut coef[..]);
+            for c in &counts {
+                let (a, rest_nb) = nb.split_at_mut(*c);
+                let (b, rest_cf) = cf.split_at_mut(*c);
+                rows.push((a, b));
+                nb = rest_nb;
+                cf = rest_cf;
+            }
+        }
+        rows.into_par_iter()
+            .zip(split.par_iter_mut())
+            .enumerate()
+            .for_each(|(i, ((nb, cf), sp))| {
+                let mut same = 0;
+                let mut other = nb.len();
+                cells.for_each_neighbour(parts, i, |j, _, r2| {
+                    let a = pair_coefficient(parts, i, j, pair_factor(kernel, r2, eta2), scale);
+                    if parts.phase[j] == parts.phase[i] {
+                        nb[same] = j as u32;
+                        cf[same] = a;
+                        same += 1;
+                    } else {
+                        other -= 1;
+                        nb[other] = j as u32;
+                        cf[other] = a;
+                    }
+                });
+                debug_assert_eq!(same, other);
+                *sp = offset[i] + same;
+            });
+
+        let inv_capacity = (0..n)
+            .map(|i| {
+                if parts.evolve[i] {
+                    1.0 / parts.capacity(i)
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        Conduction {
+            offset,
+            split,
+            neighbour,
+            coef,
+            inv_capacity,
+        }
+    }
+
+    pub fn pairs(&self) -> usize {
+        self.neighbour.len()
+    }
+
+    /// Row `i`: (neighbour, a_ij) of the own phase, then of other phases.
+    pub fn row(&self, i: usize) -> (&[u32], &[f64], usize) {
+        let r = self.offset[i]..self.offset[i + 1];
+        (
+            &self.neighbour[r.clone()],
+            &self.coef[r.clone()],
+            self.split[i] - self.offset[i],
+        )
+    }
+
+    /// Heat flowing into particle `i` from other phases, `sum_{j not in phase(i)} a_ij (T_j - T_i)` [W].
+    #[inline]
+    pub fn cross_flow(&self, temp: &[f64], i: usize) -> f64 {
+        let ti = temp[i];
+        let mut q = 0.0;
+        for k in self.split[i]..self.offset[i + 1] {
+            q += self.coef[k] * (temp[self.neighbour[k] as usize] - ti);
+        }
+        q
+    }
+
+    /// dT/dt of every particle (zero for fixed ones) from the temperatures `temp`.
+    pub fn rates(&self, temp: &[f64], rate: &mut [f64]) {
+        rate.par_iter_mut().enumerate().for_each(|(i, out)| {
+            let inv_c = self.inv_capacity[i];
+            if inv_c == 0.0 {
+                *out = 0.0;
+                return;
+            }
+            let ti = temp[i];
+            let mut q = 0.0;
+            for k in self.offset[i]..self.offset[i + 1] {
+                q += self.coef[k] * (temp[self.neighbour[k] as usize] - ti);
+            }
+            *out = q * inv_c;
+        });
+    }
+
+    /// Largest `sum_j a_ij / (m_i cp_i)` over evolving particles [1/s]. Forward Euler keeps
+    /// every new temperature a convex combination of old ones (a discrete maximum principle)
+    /// while `dt` stays below its inverse.
+    pub fn max_row_rate(&self) -> f64 {
+        (0..self.inv_capacity.len())
+            .into_par_iter()
+            .map(|i| {
+                let s: f64 = self.coef[self.offset[i]..self.offset[i + 1]].iter().sum();
+                s * self.inv_capacity[i]
+            })
+            .reduce(|| 0.0, f64::max)
+    }
+
+    /// Largest eigenvalue of the conduction operator (dT/dt = -L T, fixed particles held), by
+    /// power iteration. Forward Euler is stable for `dt < 2 / lambda_max`.
+    pub fn max_eigenvalue(&self, iterations: usize) -> f64 {
+        let n = self.inv_capacity.len();
+        // A checkerboard-like start has a component along the highest mode.
+        let mut v: Vec<f64> = (0..n)
+            .map(|i| {
+                if self.inv_capacity[i] > 0.0 {
+                    1.0 + ((i * 7919) % 13) as f64
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let mut w = vec![0.0; n];
+        let mut lambda = 0.0;
+        for _ in 0..iterations {
+            self.rates(&v, &mut w); // w = -L v
+            let num: f64 = w.par_iter().map(|x| x * x).sum::<f64>().sqrt();
+            let den: f64 = v.par_iter().map(|x| x * x).sum::<f64>().sqrt();
+            if den == 0.0 || num == 0.0 {
+                return 0.0;
+            }
+            lambda = num / den;
+            v.par_iter_mut().zip(&w).for_each(|(a, b)| *a = -b / num);
+        }
+        lambda
+    }
+
+    pub fn bytes(&self) -> usize {
+        self.offset.capacity() * 8
+            + self.split.capacity() * 8
+            + self.neighbour.capacity() * 4
+            + self.coef.capacity() * 8
+            + self.inv_capacity.capacity() * 8
+    }
+}

@@ -1,0 +1,115 @@
+//! Runs a case to its end time, writing the monitor history and VTK files on the way.
+
+use std::path::{Path, PathBuf};
+
+use crate::monitors::Monitors;
+use crate::output::monitor_csv::MonitorCsv;
+use crate::output::vtk::{write_vtu, Series};
+use crate::solver::{Solver, SolverError};
+
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error("cannot write output in {dir}: {source}")]
+    Io {
+        dir: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error(transparent)]
+    Solver(#[from] SolverError),
+}
+
+#[derive(Debug, Clone)]
+pub struct RunSummary {
+    pub steps: u64,
+    pub vtk_files: usize,
+    pub final_monitors: Monitors,
+    pub output_dir: PathBuf,
+}
+
+/// Times `start + k * interval` up to `end`, computed without accumulating round-off.
+fn schedule(start: f64, end: f64, interval: Option<f64>) -> Vec<f64> {
+    let mut t = vec![start];
+    if let Some(dt) = interval {
+        let n = ((end - start) / dt + 1e-9).floor() as u64;
+        t.extend((1..=n).map(|k| start + k as f64 * dt).filter(|&x| x < end));
+    }
+    t.push(end);
+    t
+}
+
+/// Runs `solver` to the case's end time; `progress(time)` is called after each output event.
+pub fn run(
+    solver: &mut Solver,
+    out_dir: &Path,
+    mut progress: impl FnMut(f64),
+) -> Result<RunSummary, RunError> {
+    let io = |source| RunError::Io {
+        dir: out_dir.to_path_buf(),
+        source,
+    };
+    let case = solver.case().clone();
+    let (start, end) = (case.simulation.start_time, case.simulation.end_time);
+    std::fs::create_dir_all(out_dir).map_err(io)?;
+
+    let monitor_times = schedule(start, end, Some(case.output.monitor_interval));
+    let vtk_times = schedule(start, end, case.output.vtk_interval);
+    let mut events: Vec<f64> = monitor_times.iter().chain(&vtk_times).copied().collect();
+    events.sort_by(f64::total_cmp);
+    events.dedup();
+
+    let mut csv =
+        MonitorCsv::create(&out_dir.join("monitors.csv"), &solver.monitors()).map_err(io)?;
+    let mut series = Series::new(out_dir.join("particles.pvd"));
+    let mut vtk_files = 0;
+    let mut write_vtk = |solver: &mut Solver, series: &mut Series| -> Result<(), RunError> {
+        solver.evaluate();
+        let name = format!("particles_{vtk_files:05}.vtu");
+        write_vtu(
+            &out_dir.join(&name),
+            solver.particles(),
+            &case.output.fields,
+        )
+        .map_err(io)?;
+        series.push(solver.time(), name).map_err(io)?;
+        vtk_files += 1;
+        Ok(())
+    };
+    write_vtk(solver, &mut series)?;
+
+    let mut steps = 0;
+    for &t in events.iter().filter(|&&t| t > start) {
+        steps += solver.advance_to(t)?;
+        if monitor_times.contains(&t) {
+            csv.push(&solver.monitors()).map_err(io)?;
+        }
+        if vtk_times.contains(&t) {
+            write_vtk(solver, &mut series)?;
+        }
+        progress(t);
+    }
+    Ok(RunSummary {
+        steps,
+        vtk_files,
+        final_monitors: solver.monitors(),
+        output_dir: out_dir.to_path_buf(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::schedule;
+
+    #[test]
+    fn schedule_lands_on_end() {
+        assert_eq!(
+            schedule(0.0, 1.0, Some(0.25)),
+            vec![0.0, 0.25, 0.5, 0.75, 1.0]
+        );
+        assert_eq!(
+            schedule(0.0, 1.0, Some(0.3)),
+            vec![0.0, 0.3, 0.6, 0.8999999999999999, 1.0]
+        );
+        assert_eq!(schedule(2.0, 3.0, None), vec![2.0, 3.0]);
+    }
+}

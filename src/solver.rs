@@ -1,0 +1,372 @@
+//! The step loop: pair terms, explicit integration, wall heat-flow bookkeeping, and
+//! substepping that lands exactly on a target time.
+//!
+//! Data flows one way per step: wall temperatures (held or evolving) -> pair terms (rates and
+//! cross-phase flows) -> integrate -> wall energy. Particles do not move yet; when the fluid
+//! work adds motion, it moves particles between `evaluate` and `integrate` and rebuilds the
+//! neighbour structures where this file calls `setup`.
+
+use rayon::prelude::*;
+
+use crate::case::{Case, CaseError, PhaseKind};
+use crate::geometry;
+use crate::kernel::{self, Kernel};
+use crate::monitors::{phase_temperatures, FluidMonitor, Monitors, WallMonitor, WallSurface};
+use crate::neighbours::CellList;
+use crate::particles::Particles;
+use crate::physics::energy::{laplacian_scale, Conduction};
+
+/// Errors from driving a simulation (the case itself was valid).
+#[derive(Debug, thiserror::Error)]
+pub enum SolverError {
+    #[error("no phase named {0:?}")]
+    UnknownPhase(String),
+    #[error("phase {name:?} is a {kind} phase: only walls with evolve_temp = false take a prescribed temperature")]
+    NotAFixedWall { name: String, kind: &'static str },
+    #[error(
+        "temperature {value} K for phase {name:?} is not allowed: expected a finite value > 0 K"
+    )]
+    BadTemperature { name: String, value: f64 },
+    #[error("target time {target} s is before the current time {now} s")]
+    TimeBackwards { target: f64, now: f64 },
+}
+
+/// Summary of the discretisation, for `check` and the benchmark.
+#[derive(Debug, Clone)]
+pub struct SetupInfo {
+    pub particles_per_phase: Vec<(String, usize)>,
+    pub pairs: usize,
+    pub h: f64,
+    pub dt: f64,
+    /// `min(rho cp h^2 / k)` over evolving particles [s].
+    pub diffusion_time: f64,
+    pub laplacian_scale: f64,
+    pub bytes: usize,
+}
+
+pub struct Solver {
+    case: Case,
+    parts: Particles,
+    kernel: Box<dyn Kernel>,
+    cells: CellList,
+    conduction: Conduction,
+    surfaces: Vec<WallSurface>,
+    scale: f64,
+    time: f64,
+    dt_max: f64,
+    diffusion_time: f64,
+    steps: u64,
+    /// Cumulative energy out of each wall phase (indexed like `surfaces`) [J].
+    wall_energy: Vec<f64>,
+}
+
+impl Solver {
+    /// Generates the particles of `case` and sets up the solver.
+    pub fn new(case: Case) -> Result<Self, CaseError> {
+        let parts = geometry::generate(&case)?;
+        Ok(Self::with_particles(case, parts))
+    }
+
+    /// Sets up the solver on given particles (tests and tools that place particles themselves).
+    pub fn with_particles(case: Case, mut parts: Particles) -> Self {
+        let sim = &case.simulation;
+        let h = sim.h();
+        let kernel = kernel::make(sim.kernel, h, sim.dimension);
+        let mut cells = CellList::new(&case.domain, sim.dimension, kernel.support());
+        cells.sort(&mut parts);
+        let mut s = Solver {
+            time: sim.start_time,
+            kernel,
+            cells,
+            parts,
+            conduction: Conduction::default(),
+            surfaces: Vec::new(),
+            scale: 1.0,
+            dt_max: 0.0,
+            diffusion_time: 0.0,
+            steps: 0,
+            wall_energy: Vec::new(),
+            case,
+        };
+        s.setup();
+        s
+    }
+
+    /// (Re)builds everything derived from positions and materials.
+    fn setup(&mut self) {
+        let sim = &self.case.simulation;
+        let h = sim.h();
+        let eta2 = (sim.eta_factor * h).powi(2);
+        self.scale = if sim.laplacian_correction {
+            laplacian_scale(self.kernel.as_ref(), sim.dx, sim.dimension, eta2)
+        } else {
+            1.0
+        };
+        self.conduction = if sim.energy_transport {
+            Conduction::build(
+                &self.parts,
+                &self.cells,
+                self.kernel.as_ref(),
+                eta2,
+                self.scale,
+            )
+        } else {
+            Conduction::default()
+        };
+        self.surfaces = self
+            .case
+            .phases
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| p.kind.is_wall())
+            .map(|(pi, _)| {
+                WallSurface::build(&self.parts, &self.cells, self.kernel.as_ref(), pi as u16)
+            })
+            .collect();
+        self.wall_energy.resize(self.surfaces.len(), 0.0);
+        let parts = &self.parts;
+        self.diffusion_time = (0..parts.len())
+            .into_par_iter()
+            .filter(|&i| parts.evolve[i])
+            .map(|i| parts.rho[i] * parts.heat_cap[i] * h * h / parts.heat_cond[i])
+            .reduce(|| f64::INFINITY, f64::min);
+        let duration = sim.end_time - sim.start_time;
+        self.dt_max = if sim.energy_transport && self.diffusion_time.is_finite() {
+            sim.dt_factor * self.diffusion_time
+        } else {
+            duration
+        };
+        self.evaluate();
+    }
+
+    pub fn case(&self) -> &Case {
+        &self.case
+    }
+
+    pub fn particles(&self) -> &Particles {
+        &self.parts
+    }
+
+    pub fn conduction(&self) -> &Conduction {
+        &self.conduction
+    }
+
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Largest stable time step the case allows [s].
+    pub fn dt_max(&self) -> f64 {
+        self.dt_max
+    }
+
+    pub fn setup_info(&self) -> SetupInfo {
+        let mut counts = vec![0usize; self.case.phases.len()];
+        for &p in &self.parts.phase {
+            counts[p as usize] += 1;
+        }
+        SetupInfo {
+            particles_per_phase: self
+                .case
+                .phases
+                .iter()
+                .zip(counts)
+                .map(|(p, c)| (p.name.clone(), c))
+                .collect(),
+            pairs: self.conduction.pairs(),
+            h: self.case.simulation.h(),
+            dt: self.dt_max,
+            diffusion_time: self.diffusion_time,
+            laplacian_scale: self.scale,
+            bytes: self.bytes(),
+        }
+    }
+
+    /// Bytes held by particles, neighbour structures and monitors.
+    pub fn bytes(&self) -> usize {
+        self.parts.bytes()
+            + self.cells.bytes()
+            + self.conduction.bytes()
+            + self.surfaces.iter().map(WallSurface::bytes).sum::<usize>()
+    }
+
+    /// Recomputes dT/dt from the current temperatures (without advancing).
+    pub fn evaluate(&mut self) {
+        if self.case.simulation.energy_transport {
+            self.conduction
+                .rates(&self.parts.temp, &mut self.parts.temp_rate);
+        }
+    }
+
+    /// Heat flow out of each wall phase at the current temperatures [W], like `surfaces`.
+    fn wall_heat_flows(&self) -> Vec<f64> {
+        self.surfaces.iter().map(|s| self.heat_flow_of(s)).collect()
+    }
+
+    fn heat_flow_of(&self, s: &WallSurface) -> f64 {
+        // Q_w = sum_{j in w} sum_{i not in w} a_ij (T_j - T_i) = -sum_{j in w} cross_j.
+        -s.interface
+            .par_iter()
+            .map(|&j| self.conduction.cross_flow(&self.parts.temp, j as usize))
+            .sum::<f64>()
+    }
+
+    /// One explicit (forward Euler) step of length `dt`.
+    pub fn step(&mut self, dt: f64) {
+        if self.case.simulation.energy_transport {
+            self.evaluate();
+            // The wall energy uses the same pair terms and temperatures as the update, so the
+            // budget closes to round-off.
+            for (k, s) in self.surfaces.iter().enumerate() {
+                self.wall_energy[k] += self.heat_flow_of(s) * dt;
+            }
+            self.parts
+                .temp
+                .par_iter_mut()
+                .zip(self.parts.temp_rate.par_iter())
+                .for_each(|(t, r)| *t += dt * r);
+        }
+        self.time += dt;
+        self.steps += 1;
+    }
+
+    /// Advances to `target` in equal substeps no longer than the stable step, landing on it
+    /// exactly. Returns the number of substeps taken.
+    pub fn advance_to(&mut self, target: f64) -> Result<u64, SolverError> {
+        let span = target - self.time;
+        if span < 0.0 {
+            // Round-off in a caller's time bookkeeping is not an error.
+            if span > -1e-12 * target.abs().max(1.0) {
+                self.time = target;
+                return Ok(0);
+            }
+            return Err(SolverError::TimeBackwards {
+                target,
+                now: self.time,
+            });
+        }
+        if span == 0.0 {
+            return Ok(0);
+        }
+        let n = (span / self.dt_max).ceil().max(1.0) as u64;
+        let dt = span / n as f64;
+        for _ in 0..n {
+            self.step(dt);
+        }
+        self.time = target;
+        Ok(n)
+    }
+
+    /// Sets the temperature of every particle of a fixed wall phase (a Dirichlet boundary
+    /// changed from outside, e.g. an FMI input).
+    pub fn set_wall_temperature(&mut self, name: &str, value: f64) -> Result<(), SolverError> {
+        let pi = self
+            .case
+            .phase_index(name)
+            .ok_or_else(|| SolverError::UnknownPhase(name.to_string()))?;
+        let phase = &self.case.phases[pi];
+        if !phase.kind.is_wall() || phase.evolve_temp {
+            return Err(SolverError::NotAFixedWall {
+                name: name.to_string(),
+                kind: if phase.kind == PhaseKind::Fluid {
+                    "FLUID"
+                } else {
+                    "evolving wall"
+                },
+            });
+        }
+        if !(value.is_finite() && value > 0.0) {
+            return Err(SolverError::BadTemperature {
+                name: name.to_string(),
+                value,
+            });
+        }
+        let pi = pi as u16;
+        self.parts
+            .temp
+            .par_iter_mut()
+            .zip(self.parts.phase.par_iter())
+            .filter(|(_, &p)| p == pi)
+            .for_each(|(t, _)| *t = value);
+        Ok(())
+    }
+
+    /// Every monitor at the current time.
+    pub fn monitors(&self) -> Monitors {
+        let flows = self.wall_heat_flows();
+        let temp = &self.parts.temp;
+        let walls = self
+            .surfaces
+            .iter()
+            .enumerate()
+            .map(|(k, s)| {
+                let (t_mean, _, _) = phase_temperatures(&self.parts, s.phase);
+                let q = flows[k] / s.area;
+                let t_surface = s.t_surface(temp);
+                let t_ref = s.t_ref(temp);
+                WallMonitor {
+                    name: self.case.phases[s.phase as usize].name.clone(),
+                    heat_flow: flows[k],
+                    energy: self.wall_energy[k],
+                    t_mean,
+                    t_surface,
+                    area: s.area,
+                    heat_flux: q,
+                    t_ref,
+                    htc: q / (t_surface - t_ref),
+                }
+            })
+            .collect();
+        let fluids = self
+            .case
+            .phases
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| p.kind == PhaseKind::Fluid)
+            .map(|(pi, p)| {
+                let (t_mean, t_min, t_max) = phase_temperatures(&self.parts, pi as u16);
+                FluidMonitor {
+                    name: p.name.clone(),
+                    t_mean,
+                    t_min,
+                    t_max,
+                }
+            })
+            .collect();
+        Monitors {
+            time: self.time,
+            thermal_energy: self.parts.thermal_energy(),
+            walls,
+            fluids,
+        }
+    }
+
+    /// Measured explicit stability limit: `2 / lambda_max` of the conduction operator [s].
+    pub fn stability_limit(&self, iterations: usize) -> f64 {
+        let l = self.conduction.max_eigenvalue(iterations);
+        if l > 0.0 {
+            2.0 / l
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// Largest step that keeps forward Euler a convex combination (maximum principle) [s].
+    pub fn positivity_limit(&self) -> f64 {
+        let r = self.conduction.max_row_rate();
+        if r > 0.0 {
+            1.0 / r
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// `min(rho cp h^2 / k)` over evolving particles [s].
+    pub fn diffusion_time(&self) -> f64 {
+        self.diffusion_time
+    }
+}
