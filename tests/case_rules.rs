@@ -1,0 +1,239 @@
+//! One test per case-file rule: each error names the key (and the line where it can).
+
+use std::path::Path;
+
+use sph_thermal::{Case, CaseError, Solver};
+
+const GOOD: &str = r#"
+[simulation]
+dimension = 2
+dx = 0.01
+end_time = 1.0
+energy_transport = true
+
+[output]
+fields = ["temperature"]
+
+[domain]
+lo = [0.0, 0.0]
+hi = [0.2, 0.2]
+
+[[phase]]
+name = "oil"
+type = "FLUID"
+rho_0 = 850.0
+temp_0 = 300.0
+heat_cap = 2000.0
+heat_cond = 0.13
+
+[[phase]]
+name = "housing"
+type = "WALL"
+rho_0 = 7850.0
+temp_0 = 350.0
+heat_cap = 470.0
+heat_cond = 45.0
+evolve_temp = true
+
+[[region]]
+phase = "oil"
+shape = "box"
+lo = [0.05, 0.05]
+hi = [0.15, 0.15]
+
+[[region]]
+phase = "housing"
+shape = "box"
+lo = [0.0, 0.0]
+hi = [0.2, 0.2]
+shell = 4
+"#;
+
+fn load(src: &str) -> Result<Case, CaseError> {
+    Case::from_toml(src, "case.toml", Path::new("."))
+}
+
+/// Loads `src` (the good case with one edit), expects an error, and returns its message after
+/// checking that it names `key`.
+fn error_naming(src: &str, key: &str) -> String {
+    let err = match load(src).and_then(|c| Solver::new(c).map(|_| ())) {
+        Ok(()) => panic!("case was accepted; expected an error about {key}"),
+        Err(e) => e,
+    };
+    let msg = err.to_string();
+    assert!(msg.contains(key), "error does not name `{key}`: {msg}");
+    msg
+}
+
+fn edit(from: &str, to: &str) -> String {
+    assert!(GOOD.contains(from), "{from}");
+    GOOD.replacen(from, to, 1)
+}
+
+#[test]
+fn the_good_case_loads() {
+    let s = Solver::new(load(GOOD).unwrap()).unwrap();
+    let info = s.setup_info();
+    assert_eq!(info.particles_per_phase[0], ("oil".to_string(), 100));
+    // 20 x 20 box shell of 4 layers minus the 12 x 12 hole.
+    assert_eq!(
+        info.particles_per_phase[1],
+        ("housing".to_string(), 400 - 144)
+    );
+}
+
+#[test]
+fn temperature_output_needs_energy_transport() {
+    let src = edit("energy_transport = true", "energy_transport = false");
+    let msg = error_naming(&src, "output.fields");
+    assert!(
+        msg.contains("energy_transport") && msg.contains("case.toml:9:"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn temperature_rate_output_needs_energy_transport() {
+    let src = edit("energy_transport = true", "energy_transport = false").replace(
+        "fields = [\"temperature\"]",
+        "fields = [\"density\", \"temperature_rate\"]",
+    );
+    let msg = error_naming(&src, "output.fields");
+    assert!(msg.contains("temperature_rate"), "{msg}");
+}
+
+#[test]
+fn evolve_temp_on_fluid_is_rejected() {
+    let src = edit("heat_cond = 0.13", "heat_cond = 0.13\nevolve_temp = true");
+    let msg = error_naming(&src, "phase[0].evolve_temp");
+    assert!(
+        msg.contains("FLUID") && msg.contains("WALL and MOVINGWALL"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn unknown_key_is_rejected_with_its_line() {
+    let src = edit(
+        "heat_cond = 0.13",
+        "heat_cond = 0.13\nheat_conductivity = 0.2",
+    );
+    let msg = error_naming(&src, "heat_conductivity");
+    assert!(msg.contains("line 22"), "{msg}");
+}
+
+#[test]
+fn missing_key_is_rejected() {
+    let src = edit("dx = 0.01\n", "");
+    error_naming(&src, "dx");
+}
+
+#[test]
+fn non_positive_values_are_rejected() {
+    for (from, to, key) in [
+        ("dx = 0.01", "dx = 0.0", "simulation.dx"),
+        ("dx = 0.01", "dx = -0.01", "simulation.dx"),
+        ("rho_0 = 850.0", "rho_0 = 0.0", "phase[0].rho_0"),
+        ("heat_cap = 2000.0", "heat_cap = -5.0", "phase[0].heat_cap"),
+        ("heat_cond = 45.0", "heat_cond = 0.0", "phase[1].heat_cond"),
+        ("temp_0 = 300.0", "temp_0 = 0.0", "phase[0].temp_0"),
+        ("temp_0 = 350.0", "temp_0 = -20.0", "phase[1].temp_0"),
+        ("end_time = 1.0", "end_time = 0.0", "simulation.end_time"),
+    ] {
+        let msg = error_naming(&edit(from, to), key);
+        assert!(msg.contains("case.toml:"), "no location: {msg}");
+    }
+}
+
+#[test]
+fn phase_names_must_be_identifiers() {
+    let msg = error_naming(
+        &edit("name = \"oil\"", "name = \"hot oil\""),
+        "phase[0].name",
+    );
+    assert!(msg.contains("identifier"), "{msg}");
+    error_naming(
+        &edit("name = \"housing\"", "name = \"oil\""),
+        "phase[1].name",
+    );
+}
+
+#[test]
+fn regions_must_name_known_phases() {
+    let msg = error_naming(
+        &edit("phase = \"oil\"", "phase = \"water\""),
+        "region[0].phase",
+    );
+    assert!(
+        msg.contains("\"water\"") && msg.contains("oil, housing"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn a_case_without_particles_is_rejected() {
+    // A region outside the domain.
+    let src = edit(
+        "lo = [0.05, 0.05]\nhi = [0.15, 0.15]",
+        "lo = [0.5, 0.5]\nhi = [0.6, 0.6]",
+    );
+    error_naming(&src, "region[0]");
+    // A region too small to hold a lattice point.
+    let src = edit(
+        "lo = [0.05, 0.05]\nhi = [0.15, 0.15]",
+        "lo = [0.051, 0.051]\nhi = [0.052, 0.052]",
+    );
+    let msg = error_naming(&src, "region[0]");
+    assert!(msg.contains("no particles"), "{msg}");
+    // No regions at all.
+    let cut = GOOD.find("[[region]]").unwrap();
+    error_naming(&GOOD[..cut], "region");
+}
+
+#[test]
+fn shape_keys_are_checked() {
+    let msg = error_naming(
+        &edit("shell = 4", "shell = 4\nradius = 0.1"),
+        "region[1].radius",
+    );
+    assert!(msg.contains("box"), "{msg}");
+    error_naming(
+        &edit("hi = [0.15, 0.15]", "hi = [0.15, 0.15, 0.1]"),
+        "region[0].hi",
+    );
+    error_naming(&edit("shell = 4", "shell = 0"), "region[1].shell");
+}
+
+#[test]
+fn bad_expressions_and_periodic_lengths_are_rejected() {
+    let src = edit("shell = 4", "shell = 4\ntemp_init = \"300 + bogus(x)\"");
+    error_naming(&src, "region[1].temp_init");
+    let src = edit(
+        "hi = [0.2, 0.2]\n",
+        "hi = [0.2, 0.2]\nperiodic = [true, false]\n",
+    )
+    .replace("dx = 0.01", "dx = 0.03");
+    error_naming(&src, "domain.periodic");
+}
+
+#[test]
+fn cli_refuses_a_bad_case_without_writing_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let case = dir.path().join("bad.toml");
+    std::fs::write(&case, edit("heat_cond = 0.13", "heat_cond = -1.0")).unwrap();
+    let out = dir.path().join("out");
+    let run = std::process::Command::new(env!("CARGO_BIN_EXE_sph-thermal"))
+        .args([
+            "run",
+            "-q",
+            case.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(!run.status.success());
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(stderr.contains("phase[0].heat_cond"), "{stderr}");
+    assert!(!out.exists(), "a refused case must not create output");
+}
