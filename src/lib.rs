@@ -5,6 +5,7 @@
 //! [`case`] (TOML, validated) -> [`geometry`] (particles) -> [`solver`] (the step loop over
 //! [`physics`] terms, with [`neighbours`] and [`kernel`]) -> [`monitors`] and [`output`].
 
+pub mod analytic;
 pub mod case;
 pub mod geometry;
 pub mod kernel;

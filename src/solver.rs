@@ -58,6 +58,10 @@ pub struct Solver {
     steps: u64,
     /// Cumulative energy out of each wall phase (indexed like `surfaces`) [J].
     wall_energy: Vec<f64>,
+    /// Step buffers, allocated once: heat from other phases per particle [W] and the
+    /// temperatures after the step (swapped with the current ones).
+    cross: Vec<f64>,
+    temp_next: Vec<f64>,
 }
 
 impl Solver {
@@ -86,6 +90,8 @@ impl Solver {
             diffusion_time: 0.0,
             steps: 0,
             wall_energy: Vec::new(),
+            cross: Vec::new(),
+            temp_next: Vec::new(),
             case,
         };
         s.setup();
@@ -124,6 +130,8 @@ impl Solver {
             })
             .collect();
         self.wall_energy.resize(self.surfaces.len(), 0.0);
+        self.cross = vec![0.0; self.parts.len()];
+        self.temp_next = self.parts.temp.clone();
         let parts = &self.parts;
         self.diffusion_time = (0..parts.len())
             .into_par_iter()
@@ -189,6 +197,7 @@ impl Solver {
     /// Bytes held by particles, neighbour structures and monitors.
     pub fn bytes(&self) -> usize {
         self.parts.bytes()
+            + (self.cross.capacity() + self.temp_next.capacity()) * 8
             + self.cells.bytes()
             + self.conduction.bytes()
             + self.surfaces.iter().map(WallSurface::bytes).sum::<usize>()
@@ -197,8 +206,13 @@ impl Solver {
     /// Recomputes dT/dt from the current temperatures (without advancing).
     pub fn evaluate(&mut self) {
         if self.case.simulation.energy_transport {
-            self.conduction
-                .rates(&self.parts.temp, &mut self.parts.temp_rate);
+            self.conduction.sweep(
+                &self.parts.temp,
+                0.0,
+                &mut self.parts.temp_rate,
+                &mut self.cross,
+                &mut self.temp_next,
+            );
         }
     }
 
@@ -210,7 +224,7 @@ impl Solver {
     fn heat_flow_of(&self, s: &WallSurface) -> f64 {
         // Q_w = sum_{j in w} sum_{i not in w} a_ij (T_j - T_i) = -sum_{j in w} cross_j.
         -s.interface
-            .par_iter()
+            .iter()
             .map(|&j| self.conduction.cross_flow(&self.parts.temp, j as usize))
             .sum::<f64>()
     }
@@ -218,17 +232,20 @@ impl Solver {
     /// One explicit (forward Euler) step of length `dt`.
     pub fn step(&mut self, dt: f64) {
         if self.case.simulation.energy_transport {
-            self.evaluate();
-            // The wall energy uses the same pair terms and temperatures as the update, so the
-            // budget closes to round-off.
+            self.conduction.sweep(
+                &self.parts.temp,
+                dt,
+                &mut self.parts.temp_rate,
+                &mut self.cross,
+                &mut self.temp_next,
+            );
+            // Wall energy from the same pair terms and temperatures as the update, so the
+            // budget closes to round-off: Q_w = -sum_{j in w} cross_j.
             for (k, s) in self.surfaces.iter().enumerate() {
-                self.wall_energy[k] += self.heat_flow_of(s) * dt;
+                let q: f64 = s.interface.iter().map(|&j| self.cross[j as usize]).sum();
+                self.wall_energy[k] -= q * dt;
             }
-            self.parts
-                .temp
-                .par_iter_mut()
-                .zip(self.parts.temp_rate.par_iter())
-                .for_each(|(t, r)| *t += dt * r);
+            std::mem::swap(&mut self.parts.temp, &mut self.temp_next);
         }
         self.time += dt;
         self.steps += 1;

@@ -75,9 +75,9 @@ enum Command {
     Bench {
         /// Case files (default: every .toml in benches/cases).
         cases: Vec<PathBuf>,
-        /// Steps timed per case and thread count.
-        #[arg(long, default_value_t = 20)]
-        steps: u64,
+        /// Steps timed per case and thread count (default: enough for about a second).
+        #[arg(long)]
+        steps: Option<u64>,
     },
 }
 
@@ -228,7 +228,7 @@ fn run(path: &Path, output: Option<PathBuf>, quiet: bool) -> Result<()> {
     Ok(())
 }
 
-fn bench(mut cases: Vec<PathBuf>, steps: u64) -> Result<()> {
+fn bench(mut cases: Vec<PathBuf>, steps: Option<u64>) -> Result<()> {
     if cases.is_empty() {
         let dir = Path::new("benches/cases");
         let mut found: Vec<PathBuf> = std::fs::read_dir(dir)
@@ -266,6 +266,15 @@ fn bench(mut cases: Vec<PathBuf>, steps: u64) -> Result<()> {
                 let n = solver.particles().len();
                 let pairs = solver.conduction().pairs();
                 let dt = solver.dt_max();
+                let steps = steps.unwrap_or_else(|| {
+                    // Calibrate on a few steps (not reported) so the timed loop lasts ~1 s.
+                    let t = Instant::now();
+                    for _ in 0..3 {
+                        solver.step(dt);
+                    }
+                    let per_step = t.elapsed().as_secs_f64() / 3.0;
+                    ((1.0 / per_step.max(1e-9)) as u64).clamp(5, 100_000)
+                });
                 let t0 = Instant::now();
                 for _ in 0..steps {
                     solver.step(dt);

@@ -21,6 +21,9 @@ use crate::kernel::Kernel;
 use crate::neighbours::CellList;
 use crate::particles::Particles;
 
+/// Particles per parallel task in [`Conduction::sweep`].
+pub const CHUNK: usize = 4096;
+
 /// Pair coefficients of the energy equation, row by particle.
 #[derive(Debug, Clone, Default)]
 pub struct Conduction {
@@ -183,21 +186,62 @@ impl Conduction {
         q
     }
 
-    /// dT/dt of every particle (zero for fixed ones) from the temperatures `temp`.
-    pub fn rates(&self, temp: &[f64], rate: &mut [f64]) {
-        rate.par_iter_mut().enumerate().for_each(|(i, out)| {
+    /// One sweep over all particles from the temperatures `temp`: `rate` gets dT/dt (zero for
+    /// fixed particles), `cross` the heat flowing in from other phases [W] (what wall heat flow
+    /// is summed from), and `next` the forward-Euler temperature after `dt`.
+    ///
+    /// Chunks of [`CHUNK`] particles go to rayon; a case smaller than one chunk runs on the
+    /// calling thread, so tiny cases (an FMU in a system model) pay no threading overhead.
+    pub fn sweep(
+        &self,
+        temp: &[f64],
+        dt: f64,
+        rate: &mut [f64],
+        cross: &mut [f64],
+        next: &mut [f64],
+    ) {
+        let row = |i: usize| -> (f64, f64) {
+            let ti = temp[i];
+            let (start, split, end) = (self.offset[i], self.split[i], self.offset[i + 1]);
+            let mut c = 0.0;
+            for k in split..end {
+                c += self.coef[k] * (temp[self.neighbour[k] as usize] - ti);
+            }
             let inv_c = self.inv_capacity[i];
             if inv_c == 0.0 {
-                *out = 0.0;
-                return;
+                return (0.0, c);
             }
-            let ti = temp[i];
-            let mut q = 0.0;
-            for k in self.offset[i]..self.offset[i + 1] {
+            let mut q = c;
+            for k in start..split {
                 q += self.coef[k] * (temp[self.neighbour[k] as usize] - ti);
             }
-            *out = q * inv_c;
-        });
+            (q * inv_c, c)
+        };
+        let chunk = |base: usize, rate: &mut [f64], cross: &mut [f64], next: &mut [f64]| {
+            for k in 0..rate.len() {
+                let i = base + k;
+                let (r, c) = row(i);
+                rate[k] = r;
+                cross[k] = c;
+                next[k] = temp[i] + dt * r;
+            }
+        };
+        if temp.len() <= CHUNK {
+            chunk(0, rate, cross, next);
+        } else {
+            rate.par_chunks_mut(CHUNK)
+                .zip(cross.par_chunks_mut(CHUNK))
+                .zip(next.par_chunks_mut(CHUNK))
+                .enumerate()
+                .for_each(|(c, ((r, x), n))| chunk(c * CHUNK, r, x, n));
+        }
+    }
+
+    /// dT/dt of every particle (zero for fixed ones) from the temperatures `temp`.
+    pub fn rates(&self, temp: &[f64], rate: &mut [f64]) {
+        let n = temp.len();
+        let (mut cross, mut next) = (vec![0.0; n], vec![0.0; n]);
+        self.sweep(temp, 0.0, rate, &mut cross, &mut next);
     }
 
     /// Largest `sum_j a_ij / (m_i cp_i)` over evolving particles [1/s]. Forward Euler keeps

@@ -1,7 +1,6 @@
 //! Case builders and closed-form solutions shared by the validation tests.
 #![allow(dead_code)]
 
-use std::f64::consts::PI;
 use std::path::Path;
 
 use sph_thermal::{Case, Solver};
@@ -25,39 +24,8 @@ pub fn region_box(phase: &str, lo: &[f64], hi: &[f64]) -> String {
     format!("[[region]]\nphase = \"{phase}\"\nshape = \"box\"\nlo = {lo:?}\nhi = {hi:?}\n")
 }
 
-/// Fourier series of physics.md §2.1: slab 0..L between T1 (x = 0) and T2 (x = L), initial T0.
-pub fn slab_exact(x: f64, t: f64, l: f64, alpha: f64, t0: f64, t1: f64, t2: f64) -> f64 {
-    let mut s = t1 + (t2 - t1) * x / l;
-    for n in 1..2000 {
-        let nf = n as f64;
-        let decay = (-nf * nf * PI * PI * alpha * t / (l * l)).exp();
-        if decay < 1e-17 {
-            break;
-        }
-        let sign = if n % 2 == 0 { 1.0 } else { -1.0 };
-        s += 2.0 / (nf * PI) * ((t0 - t1) - sign * (t0 - t2)) * (nf * PI * x / l).sin() * decay;
-    }
-    s
-}
-
-/// physics.md §2.2: theta in an L x L square with all walls at Tw.
-pub fn square_theta(x: f64, y: f64, t: f64, l: f64, alpha: f64) -> f64 {
-    let mut s = 0.0;
-    for m in (1..400).step_by(2) {
-        for n in (1..400).step_by(2) {
-            let (mf, nf) = (m as f64, n as f64);
-            let decay = (-(mf * mf + nf * nf) * PI * PI * alpha * t / (l * l)).exp();
-            if decay < 1e-16 {
-                continue;
-            }
-            s += 16.0 / (mf * nf * PI * PI)
-                * (mf * PI * x / l).sin()
-                * (nf * PI * y / l).sin()
-                * decay;
-        }
-    }
-    s
-}
+#[allow(unused_imports)]
+pub use sph_thermal::analytic::{slab as slab_exact, square_theta};
 
 /// Slab case: fluid on 0..L along x, fixed walls of `layers` particles at T1 (left) and
 /// T2 (right), transverse axes periodic and `width_cells` particles wide.

@@ -1,0 +1,113 @@
+//! The command-line tool on the bundled slab example: check, run, and what it writes.
+
+use std::process::Command;
+
+use base64::Engine;
+use quick_xml::events::Event;
+use quick_xml::Reader;
+
+fn tool() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_sph-thermal"))
+}
+
+#[test]
+fn check_reports_counts_time_step_and_memory() {
+    let out = tool()
+        .args(["check", "examples/slab.toml"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.contains("particles: 464"), "{text}");
+    assert!(text.contains("water") && text.contains("400"), "{text}");
+    assert!(
+        text.contains("time step:") && text.contains("memory:"),
+        "{text}"
+    );
+    assert!(text.contains("measured stability limit"), "{text}");
+}
+
+/// Reads a VTU file back: number of points and the decoded `temperature` array.
+fn read_vtu(path: &std::path::Path) -> (usize, Vec<f64>) {
+    let xml = std::fs::read_to_string(path).unwrap();
+    let mut reader = Reader::from_str(&xml);
+    let mut points = 0;
+    let mut in_temperature = false;
+    let mut temps = Vec::new();
+    loop {
+        match reader.read_event().unwrap() {
+            Event::Start(e) => {
+                for a in e.attributes() {
+                    let a = a.unwrap();
+                    let v = String::from_utf8(a.value.to_vec()).unwrap();
+                    if a.key.as_ref() == b"NumberOfPoints" {
+                        points = v.parse().unwrap();
+                    }
+                    if a.key.as_ref() == b"Name" && v == "temperature" {
+                        in_temperature = true;
+                    }
+                }
+            }
+            Event::Text(t) if in_temperature => {
+                let raw = base64::engine::general_purpose::STANDARD
+                    .decode(t.decode().unwrap().trim())
+                    .unwrap();
+                let len = u64::from_le_bytes(raw[..8].try_into().unwrap()) as usize;
+                assert_eq!(len, raw.len() - 8, "header gives the byte count");
+                temps = raw[8..]
+                    .chunks(8)
+                    .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
+                    .collect();
+                in_temperature = false;
+            }
+            Event::Eof => break,
+            _ => {}
+        }
+    }
+    (points, temps)
+}
+
+#[test]
+fn run_writes_monitors_and_a_vtk_series() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = tool()
+        .args(["run", "-q", "examples/slab.toml", "-o"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+
+    // 6000 s at 50 s intervals plus the initial row, and a header.
+    let csv = std::fs::read_to_string(dir.path().join("monitors.csv")).unwrap();
+    let rows: Vec<&str> = csv.lines().collect();
+    assert_eq!(rows.len(), 1 + 121);
+    assert!(
+        rows[0].starts_with("time,thermal_energy,hot_wall.Q,hot_wall.E,"),
+        "{}",
+        rows[0]
+    );
+    assert!(rows[0].ends_with("water.T_mean,water.T_min,water.T_max"));
+    let last: Vec<f64> = rows[121].split(',').map(|v| v.parse().unwrap()).collect();
+    assert!((last[0] - 6000.0).abs() < 1e-9);
+
+    // VTK at 0, 1000, ..., 6000 s, all listed in the .pvd.
+    let pvd = std::fs::read_to_string(dir.path().join("particles.pvd")).unwrap();
+    assert_eq!(pvd.matches("<DataSet").count(), 7);
+    let (n0, t0) = read_vtu(&dir.path().join("particles_00000.vtu"));
+    let (n5, t5) = read_vtu(&dir.path().join("particles_00006.vtu"));
+    assert_eq!((n0, n5), (464, 464));
+    assert_eq!(t0.len(), 464);
+    // Initially 300 K water and walls at 300 and 350 K; later the water has warmed.
+    assert!(t0.iter().all(|&t| t == 300.0 || t == 350.0));
+    let warm = t5.iter().filter(|&&t| t > 300.5 && t < 349.5).count();
+    assert!(warm > 100, "{warm} particles between the wall temperatures");
+    assert!(!dir.path().join("particles_00006.vtu.tmp").exists());
+}
