@@ -139,8 +139,16 @@ impl Solver {
             .map(|i| parts.rho[i] * parts.heat_cap[i] * h * h / parts.heat_cond[i])
             .reduce(|| f64::INFINITY, f64::min);
         let duration = sim.end_time - sim.start_time;
+        // The materials' step, capped by the bound under which forward Euler keeps every new
+        // temperature a convex combination of old ones (no overshoot at any contrast).
         self.dt_max = if sim.energy_transport && self.diffusion_time.is_finite() {
-            sim.dt_factor * self.diffusion_time
+            let rate = self.conduction.max_row_rate();
+            let cap = if rate > 0.0 {
+                1.0 / rate
+            } else {
+                f64::INFINITY
+            };
+            (sim.dt_factor * self.diffusion_time).min(cap).min(duration)
         } else {
             duration
         };

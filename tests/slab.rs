@@ -36,6 +36,7 @@ fn slab_matches_fourier_series_and_converges() {
         assert!(*e < 0.01, "nx = 50: {e}");
     }
     // Refinement reduces the error at every time; report the observed order.
+    #[allow(clippy::needless_range_loop)]
     for t in 0..3 {
         let o1 = order(results[0][t], results[1][t], 2.0);
         let o2 = order(results[1][t], results[2][t], 2.0);

@@ -150,8 +150,8 @@ fn check(path: &Path, iterations: usize) -> Result<()> {
         );
         let steps = ((sim.end_time - sim.start_time) / info.dt).ceil();
         println!(
-            "time step: {:.6e} s = dt_factor {} x min(rho cp h^2/k) = {:.6e} s; {steps} steps to the end time",
-            info.dt, sim.dt_factor, info.diffusion_time
+            "time step: {:.6e} s (dt_factor {} x min(rho cp h^2/k) = {:.6e} s, capped by the maximum-principle limit); {steps} steps to the end time",
+            info.dt, sim.dt_factor, sim.dt_factor * info.diffusion_time
         );
         let pos = solver.positivity_limit();
         println!(

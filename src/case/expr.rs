@@ -16,6 +16,7 @@ pub struct Expr {
 }
 
 type Ctx = HashMapContext<DefaultNumericTypes>;
+type MathFn = (&'static str, fn(f64) -> f64);
 
 fn unary(ctx: &mut Ctx, name: &str, f: fn(f64) -> f64) {
     ctx.set_function(
@@ -29,7 +30,7 @@ fn unary(ctx: &mut Ctx, name: &str, f: fn(f64) -> f64) {
 
 fn context(x: [f64; 3]) -> Ctx {
     let mut ctx = Ctx::new();
-    let fns: [(&str, fn(f64) -> f64); 12] = [
+    let fns: [MathFn; 12] = [
         ("sin", f64::sin),
         ("cos", f64::cos),
         ("tan", f64::tan),

@@ -11,6 +11,8 @@ use std::collections::HashMap;
 use crate::case::{Case, CaseError, Shape};
 use crate::particles::Particles;
 
+type Evaluator<'a> = Box<dyn FnMut([f64; 3]) -> Result<f64, String> + 'a>;
+
 /// Signed depth of point `p` inside `shape` (positive inside, distance to the nearest surface);
 /// `None` for shapes without a closed form (CSV). Axes in `skip` are ignored for boxes: a box
 /// that spans a periodic axis has no faces on it.
@@ -102,10 +104,13 @@ pub fn generate(case: &Case) -> Result<Particles, CaseError> {
     };
 
     // Lattice size per axis.
-    let mut n = [1usize; 3];
-    for a in 0..dim {
-        n[a] = ((dom.length(a) / dx) + 1e-9).floor().max(1.0) as usize;
-    }
+    let n: [usize; 3] = std::array::from_fn(|a| {
+        if a < dim {
+            ((dom.length(a) / dx) + 1e-9).floor().max(1.0) as usize
+        } else {
+            1
+        }
+    });
     let lattice_point = |ix: [usize; 3]| -> [f64; 3] {
         let mut p = [0.0; 3];
         for a in 0..dim {
@@ -174,8 +179,7 @@ pub fn generate(case: &Case) -> Result<Particles, CaseError> {
         dimension: dim,
         ..Default::default()
     };
-    let mut evaluators: HashMap<u32, Box<dyn FnMut([f64; 3]) -> Result<f64, String> + '_>> =
-        HashMap::new();
+    let mut evaluators: HashMap<u32, Evaluator<'_>> = HashMap::new();
     for (ri, region) in case.regions.iter().enumerate() {
         if let Some(e) = &region.temp_init {
             evaluators.insert(ri as u32, Box::new(e.evaluator()));
