@@ -7,6 +7,7 @@
 
 pub mod analytic;
 pub mod case;
+pub mod fmi2;
 pub mod geometry;
 pub mod kernel;
 pub mod monitors;

@@ -27,6 +27,12 @@ pub enum SolverError {
         "temperature {value} K for phase {name:?} is not allowed: expected a finite value > 0 K"
     )]
     BadTemperature { name: String, value: f64 },
+    #[error("phase {0:?} is not a wall with evolve_temp = true: only evolving walls take a heat source")]
+    NotAnEvolvingWall(String),
+    #[error("heat source {value} W for phase {name:?} is not a finite number")]
+    BadHeatSource { name: String, value: f64 },
+    #[error("state has {particles} particles, this case has {expected}")]
+    SnapshotMismatch { particles: usize, expected: usize },
     #[error("target time {target} s is before the current time {now} s")]
     TimeBackwards { target: f64, now: f64 },
 }
@@ -62,6 +68,20 @@ pub struct Solver {
     /// temperatures after the step (swapped with the current ones).
     cross: Vec<f64>,
     temp_next: Vec<f64>,
+    /// Heat generated inside each phase [W] (only evolving walls take it) and the heating
+    /// rate it gives each of its particles [K/s].
+    heat_source: Vec<f64>,
+    source_rate: Vec<f64>,
+}
+
+/// The evolving state of a solver: enough to continue bit for bit from where it was taken.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Snapshot {
+    pub time: f64,
+    pub steps: u64,
+    pub temp: Vec<f64>,
+    pub wall_energy: Vec<f64>,
+    pub heat_source: Vec<f64>,
 }
 
 impl Solver {
@@ -92,6 +112,8 @@ impl Solver {
             wall_energy: Vec::new(),
             cross: Vec::new(),
             temp_next: Vec::new(),
+            heat_source: Vec::new(),
+            source_rate: Vec::new(),
             case,
         };
         s.setup();
@@ -131,6 +153,8 @@ impl Solver {
             .collect();
         self.wall_energy.resize(self.surfaces.len(), 0.0);
         self.cross = vec![0.0; self.parts.len()];
+        self.heat_source.resize(self.case.phases.len(), 0.0);
+        self.source_rate = vec![0.0; self.case.phases.len()];
         self.temp_next = self.parts.temp.clone();
         let parts = &self.parts;
         self.diffusion_time = (0..parts.len())
@@ -216,6 +240,8 @@ impl Solver {
         if self.case.simulation.energy_transport {
             self.conduction.sweep(
                 &self.parts.temp,
+                &self.parts.phase,
+                &self.source_rate,
                 0.0,
                 &mut self.parts.temp_rate,
                 &mut self.cross,
@@ -242,6 +268,8 @@ impl Solver {
         if self.case.simulation.energy_transport {
             self.conduction.sweep(
                 &self.parts.temp,
+                &self.parts.phase,
+                &self.source_rate,
                 dt,
                 &mut self.parts.temp_rate,
                 &mut self.cross,
@@ -317,6 +345,73 @@ impl Solver {
             .zip(self.parts.phase.par_iter())
             .filter(|(_, &p)| p == pi)
             .for_each(|(t, _)| *t = value);
+        Ok(())
+    }
+
+    /// Sets the heat generated inside an evolving wall phase [W] (copper losses, say), spread
+    /// over its particles by mass. Held until changed.
+    pub fn set_heat_source(&mut self, name: &str, watts: f64) -> Result<(), SolverError> {
+        let pi = self
+            .case
+            .phase_index(name)
+            .ok_or_else(|| SolverError::UnknownPhase(name.to_string()))?;
+        let phase = &self.case.phases[pi];
+        if !phase.kind.is_wall() || !phase.evolve_temp {
+            return Err(SolverError::NotAnEvolvingWall(name.to_string()));
+        }
+        if !watts.is_finite() {
+            return Err(SolverError::BadHeatSource {
+                name: name.to_string(),
+                value: watts,
+            });
+        }
+        let p = &self.parts;
+        let mass: f64 = (0..p.len())
+            .filter(|&i| p.phase[i] as usize == pi)
+            .map(|i| p.mass[i])
+            .sum();
+        self.heat_source[pi] = watts;
+        self.source_rate[pi] = if mass > 0.0 {
+            watts / (mass * phase.heat_cap)
+        } else {
+            0.0
+        };
+        Ok(())
+    }
+
+    /// The evolving state, for rolling back (FMI get/set state).
+    pub fn snapshot(&self) -> Snapshot {
+        Snapshot {
+            time: self.time,
+            steps: self.steps,
+            temp: self.parts.temp.clone(),
+            wall_energy: self.wall_energy.clone(),
+            heat_source: self.heat_source.clone(),
+        }
+    }
+
+    /// Restores a snapshot taken from a solver of the same case.
+    pub fn restore(&mut self, s: &Snapshot) -> Result<(), SolverError> {
+        if s.temp.len() != self.parts.len()
+            || s.wall_energy.len() != self.wall_energy.len()
+            || s.heat_source.len() != self.heat_source.len()
+        {
+            return Err(SolverError::SnapshotMismatch {
+                particles: s.temp.len(),
+                expected: self.parts.len(),
+            });
+        }
+        for (pi, &w) in s.heat_source.iter().enumerate() {
+            if w != 0.0 || self.heat_source[pi] != 0.0 {
+                let name = self.case.phases[pi].name.clone();
+                self.set_heat_source(&name, w)?;
+            }
+        }
+        self.time = s.time;
+        self.steps = s.steps;
+        self.parts.temp.copy_from_slice(&s.temp);
+        self.wall_energy.copy_from_slice(&s.wall_energy);
+        self.evaluate();
         Ok(())
     }
 

@@ -71,6 +71,23 @@ enum Command {
         #[arg(short, long)]
         quiet: bool,
     },
+    /// Package a case as an FMI 2.0 Co-Simulation FMU.
+    Fmu {
+        case: PathBuf,
+        /// Output file.
+        #[arg(short, long)]
+        output: PathBuf,
+        /// The FMU binary (default: libsph_thermal.so next to this executable).
+        #[arg(long)]
+        binary: Option<PathBuf>,
+    },
+    /// Write the modelDescription.xml a case's FMU would carry.
+    ModelDescription {
+        case: PathBuf,
+        /// Output file (default: standard output).
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+    },
     /// Time the step loop of benchmark cases with one thread and with all threads.
     Bench {
         /// Case files (default: every .toml in benches/cases).
@@ -103,6 +120,12 @@ fn main() -> ExitCode {
             quiet,
         } => run(&case, output, quiet),
         Command::Bench { cases, steps } => bench(cases, steps),
+        Command::Fmu {
+            case,
+            output,
+            binary,
+        } => fmu(&case, &output, binary),
+        Command::ModelDescription { case, output } => model_description(&case, output),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -225,6 +248,27 @@ fn run(path: &Path, output: Option<PathBuf>, quiet: bool) -> Result<()> {
         out_dir.display(),
         summary.vtk_files
     );
+    Ok(())
+}
+
+fn fmu(case: &Path, output: &Path, binary: Option<PathBuf>) -> Result<()> {
+    let binary = binary
+        .or_else(sph_thermal::fmi2::package::default_binary)
+        .ok_or("cannot find libsph_thermal.so next to this executable: pass --binary")?;
+    sph_thermal::fmi2::package::write_fmu(case, &binary, output)?;
+    println!("wrote {}", output.display());
+    Ok(())
+}
+
+fn model_description(path: &Path, output: Option<PathBuf>) -> Result<()> {
+    let case = Case::load(path)?;
+    let text = std::fs::read_to_string(path)?;
+    let name = path.file_stem().unwrap_or_default().to_string_lossy();
+    let xml = sph_thermal::fmi2::model_description::model_description(&case, &text, &name);
+    match output {
+        Some(p) => std::fs::write(p, xml)?,
+        None => print!("{xml}"),
+    }
     Ok(())
 }
 

@@ -192,9 +192,15 @@ impl Conduction {
     ///
     /// Chunks of [`CHUNK`] particles go to rayon; a case smaller than one chunk runs on the
     /// calling thread, so tiny cases (an FMU in a system model) pay no threading overhead.
+    ///
+    /// `source[p]` is a heating rate [K/s] added to every evolving particle of phase `p`
+    /// (internal heat generation spread over the phase by mass).
+    #[allow(clippy::too_many_arguments)]
     pub fn sweep(
         &self,
         temp: &[f64],
+        phase: &[u16],
+        source: &[f64],
         dt: f64,
         rate: &mut [f64],
         cross: &mut [f64],
@@ -215,7 +221,7 @@ impl Conduction {
             for k in start..split {
                 q += self.coef[k] * (temp[self.neighbour[k] as usize] - ti);
             }
-            (q * inv_c, c)
+            (q * inv_c + source[phase[i] as usize], c)
         };
         let chunk = |base: usize, rate: &mut [f64], cross: &mut [f64], next: &mut [f64]| {
             for k in 0..rate.len() {
@@ -237,11 +243,12 @@ impl Conduction {
         }
     }
 
-    /// dT/dt of every particle (zero for fixed ones) from the temperatures `temp`.
+    /// dT/dt of every particle from conduction alone (zero for fixed ones).
     pub fn rates(&self, temp: &[f64], rate: &mut [f64]) {
         let n = temp.len();
         let (mut cross, mut next) = (vec![0.0; n], vec![0.0; n]);
-        self.sweep(temp, 0.0, rate, &mut cross, &mut next);
+        let phase = vec![0u16; n];
+        self.sweep(temp, &phase, &[0.0], 0.0, rate, &mut cross, &mut next);
     }
 
     /// Largest `sum_j a_ij / (m_i cp_i)` over evolving particles [1/s]. Forward Euler keeps

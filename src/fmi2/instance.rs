@@ -1,0 +1,628 @@
+//! One FMU instance: the case, its solver, the values of its variables and the FMI state.
+//!
+//! This is the adapter between FMI calls and the solver: it maps value references to solver
+//! operations (set a wall temperature, set a heat source, advance, read monitors) and keeps
+//! the step-averaged outputs. The state machine check happens in `exports` before any method
+//! here runs; methods return `Err` with the status and message to report.
+
+use std::ffi::CString;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use super::model_description::{guid, LOG_CATEGORIES};
+use super::state::State;
+use super::types::*;
+use super::variables::{variables, Causality, Property, Role, Variable};
+use crate::case::Case;
+use crate::solver::{Snapshot, Solver};
+
+/// A failed call: the status to return and the message to log.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CallError {
+    pub status: fmi2Status,
+    pub message: String,
+    /// Whether the instance itself is broken (moves to the Error state) rather than the call
+    /// having been refused before it changed anything.
+    pub breaks_instance: bool,
+}
+
+impl CallError {
+    /// A refused call: bad arguments; nothing was changed.
+    pub fn refused(message: impl Into<String>) -> Self {
+        CallError {
+            status: fmi2Status::fmi2Error,
+            message: message.into(),
+            breaks_instance: false,
+        }
+    }
+
+    /// The model failed while carrying out the call.
+    pub fn failed(message: impl Into<String>) -> Self {
+        CallError {
+            status: fmi2Status::fmi2Error,
+            message: message.into(),
+            breaks_instance: true,
+        }
+    }
+}
+
+pub type CallResult<T = ()> = Result<T, CallError>;
+
+/// Sends messages to the importer's logger, formatted in Rust and passed through `"%s"`.
+pub struct Logger {
+    callback: fmi2CallbackLogger,
+    environment: fmi2ComponentEnvironment,
+    instance_name: CString,
+    on: bool,
+    categories: [bool; LOG_CATEGORIES.len()],
+}
+
+fn c_string(s: &str) -> CString {
+    CString::new(s.replace('\0', " ")).expect("NULs were replaced")
+}
+
+impl Logger {
+    pub fn new(functions: &fmi2CallbackFunctions, name: &str, on: bool) -> Self {
+        Logger {
+            callback: functions.logger,
+            environment: functions.component_environment,
+            instance_name: c_string(name),
+            on,
+            categories: [true; LOG_CATEGORIES.len()],
+        }
+    }
+
+    fn category_index(name: &str) -> Option<usize> {
+        LOG_CATEGORIES.iter().position(|(c, _)| *c == name)
+    }
+
+    pub fn set(&mut self, on: bool, categories: &[String]) -> CallResult {
+        if categories.is_empty() {
+            self.on = on;
+            self.categories = [on; LOG_CATEGORIES.len()];
+            return Ok(());
+        }
+        for c in categories {
+            let i = Self::category_index(c).ok_or_else(|| {
+                CallError::refused(format!(
+                    "fmi2SetDebugLogging: unknown log category {c:?}; known: {}",
+                    LOG_CATEGORIES.map(|c| c.0).join(", ")
+                ))
+            })?;
+            self.categories[i] = on;
+        }
+        if on {
+            self.on = true;
+        }
+        Ok(())
+    }
+
+    /// Logs `message` under `category`; errors and fatal errors are always logged.
+    pub fn log(&self, status: fmi2Status, category: &str, message: &str) {
+        let Some(cb) = self.callback else { return };
+        let always = status >= fmi2Status::fmi2Error;
+        let enabled = self.on
+            && Self::category_index(category).is_some_and(|i| self.categories[i]);
+        if !(always || enabled) {
+            return;
+        }
+        let category = c_string(category);
+        let message = c_string(message);
+        // SAFETY: the importer gave us this callback for exactly this use; every string is a
+        // valid NUL-terminated C string that outlives the call, and the format is "%s".
+        unsafe {
+            cb(
+                self.environment,
+                self.instance_name.as_ptr(),
+                status,
+                category.as_ptr(),
+                c"%s".as_ptr(),
+                message.as_ptr(),
+            )
+        };
+    }
+}
+
+/// Phase properties that are FMI parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Material {
+    pub temp_0: f64,
+    pub heat_cap: f64,
+    pub heat_cond: f64,
+}
+
+/// Everything an FMU state holds: restoring it continues bit for bit.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FmuState {
+    pub state: State,
+    pub time: f64,
+    pub start_time: f64,
+    pub stop_time: Option<f64>,
+    pub materials: Vec<Material>,
+    /// Input values by value reference (NaN where the variable is not an input or not set).
+    pub inputs: Vec<f64>,
+    pub outputs: Vec<f64>,
+    pub solver: Option<Snapshot>,
+}
+
+pub struct Instance {
+    pub name: String,
+    pub guid: String,
+    pub logger: Logger,
+    pub state: State,
+    base_case: Case,
+    variables: Vec<Variable>,
+    materials: Vec<Material>,
+    /// Materials the current solver was built with.
+    built_with: Vec<Material>,
+    inputs: Vec<f64>,
+    outputs: Vec<f64>,
+    solver: Option<Solver>,
+    /// The solver's state right after it was built, for a cheap fmi2Reset.
+    initial: Option<Snapshot>,
+    start_time: f64,
+    stop_time: Option<f64>,
+    time: f64,
+}
+
+/// Turns an FMI resource location (a `file:` URI, percent-encoded, or a plain path) into a
+/// directory.
+pub fn resource_dir(location: &str) -> Result<PathBuf, String> {
+    if location.starts_with("file:") {
+        let u = url::Url::parse(location)
+            .map_err(|e| format!("resource location {location:?} is not a valid URI: {e}"))?;
+        u.to_file_path()
+            .map_err(|_| format!("resource location {location:?} is not a local file URI"))
+    } else {
+        Ok(PathBuf::from(location))
+    }
+}
+
+impl Instance {
+    /// Loads the case from the FMU's resources and checks it is the one the GUID names.
+    pub fn new(name: &str, guid_expected: &str, resources: &Path, logger: Logger) -> Result<Self, (Logger, String)> {
+        let path = resources.join("case.toml");
+        let text = match std::fs::read_to_string(&path) {
+            Ok(t) => t,
+            Err(e) => return Err((logger, format!("cannot read the case {}: {e}", path.display()))),
+        };
+        let actual = guid(&text);
+        if actual != guid_expected {
+            return Err((
+                logger,
+                format!("GUID mismatch: the importer expects {guid_expected}, the case in {} gives {actual} (the FMU's files do not belong together)", path.display()),
+            ));
+        }
+        let case = match Case::from_toml(&text, &path.display().to_string(), resources) {
+            Ok(c) => c,
+            Err(e) => return Err((logger, format!("invalid case: {e}"))),
+        };
+        if !case.simulation.energy_transport {
+            return Err((logger, "the case has energy_transport = false; every FMU variable is thermal".into()));
+        }
+        let variables = variables(&case);
+        let materials: Vec<Material> = case
+            .phases
+            .iter()
+            .map(|p| Material {
+                temp_0: p.temp_0,
+                heat_cap: p.heat_cap,
+                heat_cond: p.heat_cond,
+            })
+            .collect();
+        let n = variables.len();
+        let mut inst = Instance {
+            name: name.to_string(),
+            guid: actual,
+            logger,
+            state: State::Instantiated,
+            start_time: case.simulation.start_time,
+            stop_time: None,
+            time: case.simulation.start_time,
+            base_case: case,
+            variables,
+            built_with: Vec::new(),
+            materials,
+            inputs: vec![f64::NAN; n],
+            outputs: vec![0.0; n],
+            solver: None,
+            initial: None,
+        };
+        inst.reset();
+        Ok(inst)
+    }
+
+    /// Back to the state right after instantiation.
+    pub fn reset(&mut self) {
+        self.state = State::Instantiated;
+        self.materials = self
+            .base_case
+            .phases
+            .iter()
+            .map(|p| Material {
+                temp_0: p.temp_0,
+                heat_cap: p.heat_cap,
+                heat_cond: p.heat_cond,
+            })
+            .collect();
+        for v in &self.variables {
+            self.inputs[v.vr as usize] = match (v.causality, v.role) {
+                (Causality::Input, Role::WallHeatIn(_)) => 0.0,
+                _ => f64::NAN, // wall temperatures follow temp_0 until set
+            };
+        }
+        self.outputs.iter_mut().for_each(|o| *o = 0.0);
+        self.start_time = self.base_case.simulation.start_time;
+        self.stop_time = None;
+        self.time = self.start_time;
+        // A solver built with the same materials and start is rewound instead of rebuilt.
+        let rewound = match (self.solver.take(), &self.initial) {
+            (Some(mut solver), Some(initial))
+                if self.built_with == self.materials && initial.time == self.start_time =>
+            {
+                let ok = solver.restore(initial).is_ok() && self.apply_inputs(&mut solver).is_ok();
+                ok.then_some(solver)
+            }
+            _ => None,
+        };
+        self.solver = rewound;
+        if self.solver.is_some() {
+            self.refresh_outputs(None);
+        }
+    }
+
+    pub fn log(&self, status: fmi2Status, category: &str, message: &str) {
+        self.logger.log(status, category, message);
+    }
+
+    fn variable(&self, vr: fmi2ValueReference) -> CallResult<&Variable> {
+        self.variables.get(vr as usize).ok_or_else(|| {
+            CallError::refused(format!(
+                "unknown value reference {vr} (this FMU has 0..{})",
+                self.variables.len()
+            ))
+        })
+    }
+
+    /// The case with the current parameter values applied.
+    fn case_now(&self) -> Case {
+        let mut case = self.base_case.clone();
+        case.simulation.start_time = self.start_time;
+        if let Some(stop) = self.stop_time {
+            case.simulation.end_time = stop.max(self.start_time + f64::EPSILON);
+        }
+        for (p, m) in case.phases.iter_mut().zip(&self.materials) {
+            p.temp_0 = m.temp_0;
+            p.heat_cap = m.heat_cap;
+            p.heat_cond = m.heat_cond;
+        }
+        // Regions without their own initial temperature take the phase's temp_0 at generation.
+        case
+    }
+
+    /// The solver, (re)built when parameters changed since it was built.
+    fn solver(&mut self) -> CallResult<&mut Solver> {
+        if self.solver.is_none() || self.built_with != self.materials {
+            let case = self.case_now();
+            let mut solver = Solver::new(case)
+                .map_err(|e| CallError::failed(format!("cannot set up the case: {e}")))?;
+            let info = solver.setup_info();
+            self.log(
+                fmi2Status::fmi2OK,
+                "logSolver",
+                &format!(
+                    "set up {} particles, {} pairs, stable step {:.6e} s",
+                    solver.particles().len(),
+                    info.pairs,
+                    info.dt
+                ),
+            );
+            self.initial = Some(solver.snapshot());
+            self.apply_inputs(&mut solver)?;
+            self.built_with = self.materials.clone();
+            self.solver = Some(solver);
+            self.refresh_outputs(None);
+        }
+        Ok(self.solver.as_mut().expect("built above"))
+    }
+
+    fn wall_temperature_input(&self, vr: usize, phase: usize) -> f64 {
+        let v = self.inputs[vr];
+        if v.is_nan() {
+            self.materials[phase].temp_0
+        } else {
+            v
+        }
+    }
+
+    fn apply_inputs(&self, solver: &mut Solver) -> CallResult {
+        for v in self.variables.iter().filter(|v| v.causality == Causality::Input) {
+            let name = &self.base_case.phases[match v.role {
+                Role::WallT(p) | Role::WallHeatIn(p) => p,
+                _ => unreachable!("only walls have inputs"),
+            }]
+            .name;
+            let r = match v.role {
+                Role::WallT(p) => solver.set_wall_temperature(name, self.wall_temperature_input(v.vr as usize, p)),
+                Role::WallHeatIn(_) => solver.set_heat_source(name, self.inputs[v.vr as usize]),
+                _ => Ok(()),
+            };
+            r.map_err(|e| CallError::failed(e.to_string()))?;
+        }
+        Ok(())
+    }
+
+    /// Recomputes every output from the solver. `step`: wall energies before the last
+    /// communication step and its length, for step-averaged heat flows.
+    fn refresh_outputs(&mut self, step: Option<(&[f64], f64)>) {
+        let Some(solver) = &self.solver else { return };
+        let m = solver.monitors();
+        let wall_index = |phase: usize| {
+            m.walls
+                .iter()
+                .position(|w| w.name == self.base_case.phases[phase].name)
+                .expect("every wall phase has a monitor")
+        };
+        let fluid_index = |phase: usize| {
+            m.fluids
+                .iter()
+                .position(|f| f.name == self.base_case.phases[phase].name)
+                .expect("every fluid phase has a monitor")
+        };
+        let finite_or = |v: f64, fallback: f64| if v.is_finite() { v } else { fallback };
+        for v in &self.variables {
+            let value = match v.role {
+                Role::WallT(p) if v.causality == Causality::Output => m.walls[wall_index(p)].t_mean,
+                Role::WallT(_) | Role::WallHeatIn(_) | Role::Param(..) => continue,
+                Role::WallHeatFlow(p) => self.heat_flow(&m, wall_index(p), step),
+                Role::WallEnergy(p) => m.walls[wall_index(p)].energy,
+                Role::WallHeatFlux(p) => {
+                    let w = &m.walls[wall_index(p)];
+                    let q = self.heat_flow(&m, wall_index(p), step);
+                    if w.area > 0.0 { q / w.area } else { 0.0 }
+                }
+                Role::WallHtc(p) => {
+                    let w = &m.walls[wall_index(p)];
+                    let q = self.heat_flow(&m, wall_index(p), step);
+                    let dt = w.t_surface - finite_or(w.t_ref, w.t_surface);
+                    // Undefined while wall and surroundings are at one temperature: 0.
+                    if w.area > 0.0 && dt.abs() > 1e-9 * w.t_surface { q / w.area / dt } else { 0.0 }
+                }
+                Role::WallTRef(p) => {
+                    let w = &m.walls[wall_index(p)];
+                    finite_or(w.t_ref, w.t_surface)
+                }
+                Role::FluidTMean(p) => m.fluids[fluid_index(p)].t_mean,
+                Role::FluidTMin(p) => m.fluids[fluid_index(p)].t_min,
+                Role::FluidTMax(p) => m.fluids[fluid_index(p)].t_max,
+            };
+            self.outputs[v.vr as usize] = value;
+        }
+    }
+
+    fn heat_flow(&self, m: &crate::Monitors, wall: usize, step: Option<(&[f64], f64)>) -> f64 {
+        match step {
+            // Energy that left the wall during the step over its length: the system side
+            // integrating Q * h gets exactly the energy the particles exchanged.
+            Some((before, h)) => (m.walls[wall].energy - before[wall]) / h,
+            None => m.walls[wall].heat_flow,
+        }
+    }
+
+    pub fn setup_experiment(&mut self, start: f64, stop: Option<f64>) -> CallResult {
+        if !start.is_finite() {
+            return Err(CallError::refused(format!("fmi2SetupExperiment: startTime = {start} is not finite")));
+        }
+        if let Some(t) = stop {
+            if !(t.is_finite() && t > start) {
+                return Err(CallError::refused(format!(
+                    "fmi2SetupExperiment: stopTime = {t} must be a finite time after startTime = {start}"
+                )));
+            }
+        }
+        self.start_time = start;
+        self.stop_time = stop;
+        self.time = start;
+        if self.solver.as_ref().is_some_and(|s| s.time() != start) {
+            self.solver = None;
+        }
+        Ok(())
+    }
+
+    pub fn enter_initialization_mode(&mut self) -> CallResult {
+        self.solver()?;
+        self.state = State::InitializationMode;
+        Ok(())
+    }
+
+    pub fn exit_initialization_mode(&mut self) -> CallResult {
+        let solver = self.solver()?;
+        let t = solver.time();
+        self.time = t;
+        self.refresh_outputs(None);
+        self.state = State::StepComplete;
+        Ok(())
+    }
+
+    pub fn terminate(&mut self) -> CallResult {
+        self.state = State::Terminated;
+        Ok(())
+    }
+
+    pub fn get_real(&mut self, vrs: &[fmi2ValueReference], values: &mut [f64]) -> CallResult {
+        if self.state == State::InitializationMode {
+            self.solver()?; // parameters may have changed since entering
+        }
+        for (vr, out) in vrs.iter().zip(values.iter_mut()) {
+            let v = self.variable(*vr)?;
+            *out = match (v.causality, v.role) {
+                (Causality::Parameter, Role::Param(p, prop)) => {
+                    let m = &self.materials[p];
+                    match prop {
+                        Property::Temp0 => m.temp_0,
+                        Property::HeatCap => m.heat_cap,
+                        Property::HeatCond => m.heat_cond,
+                    }
+                }
+                (Causality::Input, Role::WallT(p)) => self.wall_temperature_input(*vr as usize, p),
+                (Causality::Input, _) => self.inputs[*vr as usize],
+                _ => self.outputs[*vr as usize],
+            };
+        }
+        Ok(())
+    }
+
+    pub fn set_real(&mut self, vrs: &[fmi2ValueReference], values: &[f64]) -> CallResult {
+        // Check every value first, so a refused call changes nothing.
+        for (vr, &x) in vrs.iter().zip(values) {
+            let v = self.variable(*vr)?;
+            match v.causality {
+                Causality::Output => {
+                    return Err(CallError::refused(format!("{} is an output and cannot be set", v.name)))
+                }
+                Causality::Parameter if !matches!(self.state, State::Instantiated | State::InitializationMode) => {
+                    return Err(CallError::refused(format!(
+                        "{} is a fixed parameter: it can only be set before fmi2ExitInitializationMode",
+                        v.name
+                    )))
+                }
+                _ => {}
+            }
+            let ok = match v.role {
+                Role::WallHeatIn(_) => x.is_finite(),
+                Role::Param(_, Property::Temp0) | Role::WallT(_) => x.is_finite() && x > 0.0,
+                _ => x.is_finite() && x > 0.0,
+            };
+            if !ok {
+                let expected = match v.role {
+                    Role::WallHeatIn(_) => "a finite heat flow [W]",
+                    Role::WallT(_) | Role::Param(_, Property::Temp0) => "an absolute temperature > 0 K",
+                    _ => "a finite value > 0",
+                };
+                return Err(CallError::refused(format!("{} = {x} rejected: expected {expected}", v.name)));
+            }
+        }
+        for (vr, &x) in vrs.iter().zip(values) {
+            let v = self.variables[*vr as usize].clone();
+            match v.role {
+                Role::Param(p, prop) => {
+                    let m = &mut self.materials[p];
+                    match prop {
+                        Property::Temp0 => m.temp_0 = x,
+                        Property::HeatCap => m.heat_cap = x,
+                        Property::HeatCond => m.heat_cond = x,
+                    }
+                }
+                Role::WallT(p) | Role::WallHeatIn(p) => {
+                    self.inputs[*vr as usize] = x;
+                    if let Some(solver) = &mut self.solver {
+                        let name = &self.base_case.phases[p].name;
+                        let r = if matches!(v.role, Role::WallT(_)) {
+                            solver.set_wall_temperature(name, x)
+                        } else {
+                            solver.set_heat_source(name, x)
+                        };
+                        r.map_err(|e| CallError::failed(e.to_string()))?;
+                    }
+                }
+                _ => unreachable!("checked above"),
+            }
+        }
+        Ok(())
+    }
+
+    pub fn do_step(&mut self, t: f64, h: f64) -> CallResult {
+        let tol = 1e-9 * t.abs().max(h.abs()).max(1.0);
+        if !(h.is_finite() && h > 0.0) {
+            return Err(CallError::refused(format!("fmi2DoStep: communicationStepSize = {h} must be > 0")));
+        }
+        if !t.is_finite() || (t - self.time).abs() > tol {
+            return Err(CallError::refused(format!(
+                "fmi2DoStep: currentCommunicationPoint = {t} does not match the FMU's time {}",
+                self.time
+            )));
+        }
+        let target = self.time + h;
+        if let Some(stop) = self.stop_time {
+            if target > stop + tol {
+                return Err(CallError::refused(format!(
+                    "fmi2DoStep: the step to {target} would pass stopTime = {stop}"
+                )));
+            }
+        }
+        let solver = self.solver()?;
+        let before: Vec<f64> = solver.monitors().walls.iter().map(|w| w.energy).collect();
+        let substeps = solver
+            .advance_to(target)
+            .map_err(|e| CallError::failed(format!("fmi2DoStep: {e}")))?;
+        self.time = target;
+        self.log(
+            fmi2Status::fmi2OK,
+            "logSolver",
+            &format!("step to t = {target} in {substeps} substeps"),
+        );
+        self.refresh_outputs(Some((&before, h)));
+        Ok(())
+    }
+
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    pub fn snapshot(&self) -> FmuState {
+        FmuState {
+            state: self.state,
+            time: self.time,
+            start_time: self.start_time,
+            stop_time: self.stop_time,
+            materials: self.materials.clone(),
+            inputs: self.inputs.clone(),
+            outputs: self.outputs.clone(),
+            solver: self.solver.as_ref().map(Solver::snapshot),
+        }
+    }
+
+    pub fn restore(&mut self, s: &FmuState) -> CallResult {
+        if s.inputs.len() != self.inputs.len() || s.materials.len() != self.materials.len() {
+            return Err(CallError::refused("the FMU state belongs to another model"));
+        }
+        let previous = self.snapshot();
+        self.materials = s.materials.clone();
+        self.start_time = s.start_time;
+        self.stop_time = s.stop_time;
+        self.inputs = s.inputs.clone();
+        let result = match &s.solver {
+            Some(snap) => self.solver().and_then(|solver| {
+                solver.restore(snap).map_err(|e| CallError::refused(e.to_string()))
+            }),
+            None => {
+                self.solver = None;
+                Ok(())
+            }
+        };
+        if let Err(e) = result {
+            // Leave the instance as it was before the call.
+            let _ = self.restore_unchecked(previous);
+            return Err(e);
+        }
+        self.time = s.time;
+        self.outputs = s.outputs.clone();
+        self.state = s.state;
+        Ok(())
+    }
+
+    fn restore_unchecked(&mut self, s: FmuState) -> CallResult {
+        self.materials = s.materials;
+        self.inputs = s.inputs;
+        self.start_time = s.start_time;
+        self.stop_time = s.stop_time;
+        if let Some(snap) = &s.solver {
+            self.solver()?.restore(snap).map_err(|e| CallError::failed(e.to_string()))?;
+        }
+        self.time = s.time;
+        self.outputs = s.outputs;
+        self.state = s.state;
+        Ok(())
+    }
+}

@@ -1,0 +1,210 @@
+//! `modelDescription.xml` for a case (FMI 2.0 Co-Simulation), and the GUID that ties the
+//! description to the case it was generated from.
+
+use quick_xml::events::{BytesDecl, BytesEnd, BytesStart, Event};
+use quick_xml::Writer;
+
+use super::variables::{variables, Causality, Variable};
+use crate::case::Case;
+
+/// The binary in `binaries/linux64/` and the prefix-free function names it exports.
+pub const MODEL_IDENTIFIER: &str = "sph_thermal";
+
+/// Version of the FMI layer's variable layout and state format; part of the GUID.
+pub const FMI_LAYER_VERSION: u32 = 1;
+
+/// GUID derived from the case text and the build (crate version and FMI layer version), so
+/// a changed case or an incompatible binary never passes for the same model.
+pub fn guid(case_text: &str) -> String {
+    let namespace = uuid::Uuid::new_v5(&uuid::Uuid::NAMESPACE_URL, b"sph-thermal");
+    let key = format!(
+        "{}\n{}\n{}",
+        env!("CARGO_PKG_VERSION"),
+        FMI_LAYER_VERSION,
+        case_text
+    );
+    format!("{{{}}}", uuid::Uuid::new_v5(&namespace, key.as_bytes()))
+}
+
+/// Unit definitions: name and SI base-unit exponents (kg, m, s, K).
+const UNITS: [(&str, [i32; 4]); 7] = [
+    ("K", [0, 0, 0, 1]),
+    ("W", [1, 2, -3, 0]),
+    ("J", [1, 2, -2, 0]),
+    ("W/m2", [1, 0, -3, 0]),
+    ("W/(m2.K)", [1, 0, -3, -1]),
+    ("J/(kg.K)", [0, 2, -2, -1]),
+    ("W/(m.K)", [1, 1, -3, -1]),
+];
+
+/// Log categories the FMU knows; `fmi2SetDebugLogging` switches them.
+pub const LOG_CATEGORIES: [(&str, &str); 5] = [
+    ("logStatusWarning", "Messages with status fmi2Warning"),
+    ("logStatusError", "Messages with status fmi2Error (always logged)"),
+    ("logStatusFatal", "Messages with status fmi2Fatal (always logged)"),
+    ("logCalls", "Every FMI function call"),
+    ("logSolver", "Solver set-up and substeps"),
+];
+
+fn fmt_real(v: f64) -> String {
+    // Shortest representation that reads back to the same double.
+    format!("{v:?}")
+}
+
+fn dependencies(vars: &[Variable], of: impl Fn(&Variable) -> bool) -> String {
+    vars.iter()
+        .filter(|v| of(v))
+        .map(|v| (v.vr + 1).to_string())
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+type Res = std::io::Result<()>;
+
+fn start<'a>(name: &'a str, attrs: &[(&str, &str)]) -> BytesStart<'a> {
+    let mut e = BytesStart::new(name);
+    for a in attrs {
+        e.push_attribute(*a);
+    }
+    e
+}
+
+/// The model description of `case`, whose TOML text is `case_text`.
+pub fn model_description(case: &Case, case_text: &str, model_name: &str) -> String {
+    let mut w = Writer::new_with_indent(Vec::new(), b' ', 2);
+    write(&mut w, case, case_text, model_name).expect("writing to memory cannot fail");
+    let mut s = String::from_utf8(w.into_inner()).expect("the writer emits UTF-8");
+    s.push('\n');
+    s
+}
+
+fn write(w: &mut Writer<Vec<u8>>, case: &Case, case_text: &str, model_name: &str) -> Res {
+    let vars = variables(case);
+    let sim = &case.simulation;
+    w.write_event(Event::Decl(BytesDecl::new("1.0", Some("UTF-8"), None)))?;
+    let guid = guid(case_text);
+    let description = format!(
+        "SPH heat transfer ({}D, {} phases) from the case {}",
+        sim.dimension,
+        case.phases.len(),
+        model_name
+    );
+    let tool = format!("sph-thermal {}", env!("CARGO_PKG_VERSION"));
+    w.write_event(Event::Start(start(
+        "fmiModelDescription",
+        &[
+            ("fmiVersion", "2.0"),
+            ("modelName", model_name),
+            ("guid", &guid),
+            ("description", &description),
+            ("generationTool", &tool),
+            ("variableNamingConvention", "structured"),
+            ("numberOfEventIndicators", "0"),
+        ],
+    )))?;
+    w.write_event(Event::Empty(start(
+        "CoSimulation",
+        &[
+            ("modelIdentifier", MODEL_IDENTIFIER),
+            ("needsExecutionTool", "false"),
+            ("canHandleVariableCommunicationStepSize", "true"),
+            ("canInterpolateInputs", "false"),
+            ("maxOutputDerivativeOrder", "0"),
+            ("canRunAsynchronuously", "false"),
+            ("canBeInstantiatedOnlyOncePerProcess", "false"),
+            ("canNotUseMemoryManagementFunctions", "true"),
+            ("canGetAndSetFMUstate", "true"),
+            ("canSerializeFMUstate", "true"),
+            ("providesDirectionalDerivative", "false"),
+        ],
+    )))?;
+
+    w.write_event(Event::Start(BytesStart::new("UnitDefinitions")))?;
+    for (name, exps) in UNITS {
+        w.write_event(Event::Start(start("Unit", &[("name", name)])))?;
+        let labels = ["kg", "m", "s", "K"];
+        let values: Vec<String> = exps.iter().map(|e| e.to_string()).collect();
+        let attrs: Vec<(&str, &str)> = labels
+            .iter()
+            .zip(&values)
+            .filter(|(_, v)| v.as_str() != "0")
+            .map(|(l, v)| (*l, v.as_str()))
+            .collect();
+        w.write_event(Event::Empty(start("BaseUnit", &attrs)))?;
+        w.write_event(Event::End(BytesEnd::new("Unit")))?;
+    }
+    w.write_event(Event::End(BytesEnd::new("UnitDefinitions")))?;
+
+    w.write_event(Event::Start(BytesStart::new("LogCategories")))?;
+    for (name, desc) in LOG_CATEGORIES {
+        w.write_event(Event::Empty(start(
+            "Category",
+            &[("name", name), ("description", desc)],
+        )))?;
+    }
+    w.write_event(Event::End(BytesEnd::new("LogCategories")))?;
+
+    let (t0, t1) = (fmt_real(sim.start_time), fmt_real(sim.end_time));
+    let step = fmt_real(case.output.monitor_interval);
+    w.write_event(Event::Empty(start(
+        "DefaultExperiment",
+        &[("startTime", &t0), ("stopTime", &t1), ("stepSize", &step)],
+    )))?;
+
+    w.write_event(Event::Start(BytesStart::new("ModelVariables")))?;
+    for v in &vars {
+        let vr = v.vr.to_string();
+        let mut attrs: Vec<(&str, &str)> = vec![
+            ("name", &v.name),
+            ("valueReference", &vr),
+            ("description", &v.description),
+            ("causality", v.causality.as_str()),
+            ("variability", v.variability()),
+        ];
+        if let Some(i) = v.initial() {
+            attrs.push(("initial", i));
+        }
+        w.write_event(Event::Start(start("ScalarVariable", &attrs)))?;
+        let start_value = v.start.map(fmt_real);
+        let mut real: Vec<(&str, &str)> = vec![("unit", v.unit)];
+        if v.unit == "K" {
+            real.push(("min", "0.0"));
+        }
+        if let Some(s) = &start_value {
+            real.push(("start", s));
+        }
+        w.write_event(Event::Empty(start("Real", &real)))?;
+        w.write_event(Event::End(BytesEnd::new("ScalarVariable")))?;
+    }
+    w.write_event(Event::End(BytesEnd::new("ModelVariables")))?;
+
+    // Outputs are functions of the particle temperatures only: a changed input acts through
+    // the next doStep, never directly, so no output depends directly on a known.
+    w.write_event(Event::Start(BytesStart::new("ModelStructure")))?;
+    w.write_event(Event::Start(BytesStart::new("Outputs")))?;
+    for v in vars.iter().filter(|v| v.causality == Causality::Output) {
+        let index = (v.vr + 1).to_string();
+        w.write_event(Event::Empty(start(
+            "Unknown",
+            &[("index", &index), ("dependencies", "")],
+        )))?;
+    }
+    w.write_event(Event::End(BytesEnd::new("Outputs")))?;
+    // At initialisation the outputs are computed from the parameters (materials, initial
+    // temperatures) and from the inputs (prescribed wall temperatures, heat sources).
+    let initial_deps = dependencies(&vars, |k| {
+        matches!(k.causality, Causality::Input | Causality::Parameter)
+    });
+    w.write_event(Event::Start(BytesStart::new("InitialUnknowns")))?;
+    for v in vars.iter().filter(|v| v.causality == Causality::Output) {
+        let index = (v.vr + 1).to_string();
+        w.write_event(Event::Empty(start(
+            "Unknown",
+            &[("index", &index), ("dependencies", &initial_deps)],
+        )))?;
+    }
+    w.write_event(Event::End(BytesEnd::new("InitialUnknowns")))?;
+    w.write_event(Event::End(BytesEnd::new("ModelStructure")))?;
+    w.write_event(Event::End(BytesEnd::new("fmiModelDescription")))?;
+    Ok(())
+}

@@ -1,0 +1,131 @@
+//! The FMI variables of a case and their value references, generated from its phases.
+//!
+//! Per wall phase `P`: `P.T` (input when the wall holds its temperature, output when it
+//! evolves), outputs `P.Q`, `P.E`, `P.q`, `P.htc`, `P.T_ref`, and for evolving walls the input
+//! `P.Q_in`. Per fluid `F`: outputs `F.T_mean`, `F.T_min`, `F.T_max`. Per phase: parameters
+//! `P.temp_0`, `P.heat_cap`, `P.heat_cond`. Value references count from 0 in this order.
+
+use crate::case::{Case, PhaseKind};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Causality {
+    Parameter,
+    Input,
+    Output,
+}
+
+impl Causality {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Causality::Parameter => "parameter",
+            Causality::Input => "input",
+            Causality::Output => "output",
+        }
+    }
+}
+
+/// A phase property that is an FMI parameter.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Property {
+    Temp0,
+    HeatCap,
+    HeatCond,
+}
+
+/// What a variable stands for, by phase index.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Role {
+    /// Wall temperature: the prescribed value (input) or the mean (output).
+    WallT(usize),
+    WallHeatFlow(usize),
+    WallEnergy(usize),
+    WallHeatFlux(usize),
+    WallHtc(usize),
+    WallTRef(usize),
+    WallHeatIn(usize),
+    FluidTMean(usize),
+    FluidTMin(usize),
+    FluidTMax(usize),
+    Param(usize, Property),
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Variable {
+    pub vr: u32,
+    pub name: String,
+    pub description: String,
+    pub causality: Causality,
+    pub unit: &'static str,
+    /// Start value (inputs and parameters); outputs are calculated.
+    pub start: Option<f64>,
+    pub role: Role,
+}
+
+impl Variable {
+    pub fn variability(&self) -> &'static str {
+        match self.causality {
+            Causality::Parameter => "fixed",
+            _ => "continuous",
+        }
+    }
+
+    /// The `initial` attribute: parameters are exact, outputs calculated, inputs have none.
+    pub fn initial(&self) -> Option<&'static str> {
+        match self.causality {
+            Causality::Parameter => Some("exact"),
+            Causality::Output => Some("calculated"),
+            Causality::Input => None,
+        }
+    }
+}
+
+/// Every variable of the case, in value-reference order.
+pub fn variables(case: &Case) -> Vec<Variable> {
+    let mut vars: Vec<Variable> = Vec::new();
+    let mut add = |name: String,
+                   description: String,
+                   causality: Causality,
+                   unit: &'static str,
+                   start: Option<f64>,
+                   role: Role| {
+        vars.push(Variable {
+            vr: vars.len() as u32,
+            name,
+            description,
+            causality,
+            unit,
+            start,
+            role,
+        })
+    };
+    use Causality::*;
+    for (pi, p) in case.phases.iter().enumerate() {
+        let n = &p.name;
+        if p.kind.is_wall() {
+            if p.evolve_temp {
+                add(format!("{n}.T"), format!("Mean temperature of wall {n}"), Output, "K", None, Role::WallT(pi));
+            } else {
+                add(format!("{n}.T"), format!("Prescribed temperature of wall {n}"), Input, "K", Some(p.temp_0), Role::WallT(pi));
+            }
+            add(format!("{n}.Q"), format!("Heat flow from wall {n} into its surroundings, averaged over the last communication step"), Output, "W", None, Role::WallHeatFlow(pi));
+            add(format!("{n}.E"), format!("Energy that has left wall {n} since the start"), Output, "J", None, Role::WallEnergy(pi));
+            add(format!("{n}.q"), format!("Mean heat flux Q / A over the wetted area of wall {n}"), Output, "W/m2", None, Role::WallHeatFlux(pi));
+            add(format!("{n}.htc"), format!("Heat transfer coefficient q / (T_surface - T_ref) of wall {n}"), Output, "W/(m2.K)", None, Role::WallHtc(pi));
+            add(format!("{n}.T_ref"), format!("Near-wall reference temperature of the surroundings of wall {n}"), Output, "K", None, Role::WallTRef(pi));
+            if p.evolve_temp {
+                add(format!("{n}.Q_in"), format!("Heat generated inside wall {n}, spread over its particles"), Input, "W", Some(0.0), Role::WallHeatIn(pi));
+            }
+        } else if p.kind == PhaseKind::Fluid {
+            add(format!("{n}.T_mean"), format!("Mass-weighted mean temperature of fluid {n}"), Output, "K", None, Role::FluidTMean(pi));
+            add(format!("{n}.T_min"), format!("Lowest particle temperature of fluid {n}"), Output, "K", None, Role::FluidTMin(pi));
+            add(format!("{n}.T_max"), format!("Highest particle temperature of fluid {n}"), Output, "K", None, Role::FluidTMax(pi));
+        }
+    }
+    for (pi, p) in case.phases.iter().enumerate() {
+        let n = &p.name;
+        add(format!("{n}.temp_0"), format!("Initial temperature of phase {n}"), Parameter, "K", Some(p.temp_0), Role::Param(pi, Property::Temp0));
+        add(format!("{n}.heat_cap"), format!("Specific heat capacity of phase {n}"), Parameter, "J/(kg.K)", Some(p.heat_cap), Role::Param(pi, Property::HeatCap));
+        add(format!("{n}.heat_cond"), format!("Thermal conductivity of phase {n}"), Parameter, "W/(m.K)", Some(p.heat_cond), Role::Param(pi, Property::HeatCond));
+    }
+    vars
+}
