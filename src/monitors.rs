@@ -136,6 +136,9 @@ pub struct Monitors {
     pub time: f64,
     /// sum m cp T over every particle [J].
     pub thermal_energy: f64,
+    /// sum m cp T over the particles whose temperature evolves (fluids, evolving walls) [J]:
+    /// the heat stored in the model, which fixed walls exchange with the outside.
+    pub stored_energy: f64,
     pub walls: Vec<WallMonitor>,
     pub fluids: Vec<FluidMonitor>,
 }
@@ -143,7 +146,11 @@ pub struct Monitors {
 impl Monitors {
     /// Column names of [`Monitors::values`], in order.
     pub fn columns(&self) -> Vec<String> {
-        let mut c = vec!["time".to_string(), "thermal_energy".to_string()];
+        let mut c = vec![
+            "time".to_string(),
+            "thermal_energy".to_string(),
+            "stored_energy".to_string(),
+        ];
         for w in &self.walls {
             for f in ["Q", "E", "T_mean", "T_surface", "A", "q", "T_ref", "htc"] {
                 c.push(format!("{}.{f}", w.name));
@@ -158,7 +165,7 @@ impl Monitors {
     }
 
     pub fn values(&self) -> Vec<f64> {
-        let mut v = vec![self.time, self.thermal_energy];
+        let mut v = vec![self.time, self.thermal_energy, self.stored_energy];
         for w in &self.walls {
             v.extend([
                 w.heat_flow,

@@ -56,6 +56,16 @@ impl Particles {
             .sum()
     }
 
+    /// Thermal energy of the particles whose temperature evolves [J].
+    pub fn stored_energy(&self) -> f64 {
+        use rayon::prelude::*;
+        (0..self.len())
+            .into_par_iter()
+            .filter(|&i| self.evolve[i])
+            .map(|i| self.capacity(i) * self.temp[i])
+            .sum()
+    }
+
     #[allow(clippy::too_many_arguments)]
     pub fn push(
         &mut self,

@@ -460,6 +460,7 @@ impl Solver {
         Monitors {
             time: self.time,
             thermal_energy: self.parts.thermal_energy(),
+            stored_energy: self.parts.stored_energy(),
             walls,
             fluids,
         }

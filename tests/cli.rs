@@ -90,7 +90,7 @@ fn run_writes_monitors_and_a_vtk_series() {
     let rows: Vec<&str> = csv.lines().collect();
     assert_eq!(rows.len(), 1 + 121);
     assert!(
-        rows[0].starts_with("time,thermal_energy,hot_wall.Q,hot_wall.E,"),
+        rows[0].starts_with("time,thermal_energy,stored_energy,hot_wall.Q,hot_wall.E,"),
         "{}",
         rows[0]
     );

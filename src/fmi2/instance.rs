@@ -396,6 +396,7 @@ impl Instance {
                 Role::FluidTMean(p) => m.fluids[fluid_index(p)].t_mean,
                 Role::FluidTMin(p) => m.fluids[fluid_index(p)].t_min,
                 Role::FluidTMax(p) => m.fluids[fluid_index(p)].t_max,
+                Role::StoredEnergy => m.stored_energy,
             };
             self.outputs[v.vr as usize] = value;
         }

@@ -3,7 +3,8 @@
 //! Per wall phase `P`: `P.T` (input when the wall holds its temperature, output when it
 //! evolves), outputs `P.Q`, `P.E`, `P.q`, `P.htc`, `P.T_ref`, and for evolving walls the input
 //! `P.Q_in`. Per fluid `F`: outputs `F.T_mean`, `F.T_min`, `F.T_max`. Per phase: parameters
-//! `P.temp_0`, `P.heat_cap`, `P.heat_cond`. Value references count from 0 in this order.
+//! `P.temp_0`, `P.heat_cap`, `P.heat_cond`; and the output `stored_energy`. Value references
+//! count from 0 in the order outputs and inputs by phase, `stored_energy`, parameters.
 
 use crate::case::{Case, PhaseKind};
 
@@ -46,6 +47,7 @@ pub enum Role {
     FluidTMean(usize),
     FluidTMin(usize),
     FluidTMax(usize),
+    StoredEnergy,
     Param(usize, Property),
 }
 
@@ -121,6 +123,14 @@ pub fn variables(case: &Case) -> Vec<Variable> {
             add(format!("{n}.T_max"), format!("Highest particle temperature of fluid {n}"), Output, "K", None, Role::FluidTMax(pi));
         }
     }
+    add(
+        "stored_energy".into(),
+        "Heat stored in the evolving particles, sum of m cp T over fluids and evolving walls".into(),
+        Output,
+        "J",
+        None,
+        Role::StoredEnergy,
+    );
     for (pi, p) in case.phases.iter().enumerate() {
         let n = &p.name;
         add(format!("{n}.temp_0"), format!("Initial temperature of phase {n}"), Parameter, "K", Some(p.temp_0), Role::Param(pi, Property::Temp0));
