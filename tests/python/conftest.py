@@ -1,7 +1,7 @@
 """Builds the FMU of the bundled case once per test session."""
 import pathlib
-import shutil
 import subprocess
+import sys
 
 import pytest
 from fmpy import extract, read_model_description
@@ -43,3 +43,14 @@ def unzipdir(fmu_path, tmp_path_factory):
 @pytest.fixture
 def vrs(model):
     return {v.name: v.valueReference for v in model.modelVariables}
+
+
+@pytest.fixture(scope="session")
+def mass_fmu_path(fmu_path) -> pathlib.Path:
+    OUT.mkdir(parents=True, exist_ok=True)
+    subprocess.run(
+        [str(pathlib.Path(sys.executable).parent / "pythonfmu"), "build", "-f", str(ROOT / "examples" / "thermal_mass.py"), "-d", str(OUT)],
+        check=True,
+        capture_output=True,
+    )
+    return OUT / "ThermalMass.fmu"
