@@ -6,6 +6,7 @@
 //! [`physics`] terms, with [`neighbours`] and [`kernel`]) -> [`monitors`] and [`output`].
 
 pub mod analytic;
+pub mod capi;
 pub mod case;
 pub mod fmi2;
 pub mod geometry;
