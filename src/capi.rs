@@ -170,7 +170,10 @@ pub unsafe extern "C" fn sph_advance_to(s: *mut SphSimulation, time: f64) -> Sph
         if !time.is_finite() {
             return Err(format!("time {time} is not finite"));
         }
-        s.solver.advance_to(time).map(|_| ()).map_err(|e| e.to_string())
+        s.solver
+            .advance_to(time)
+            .map(|_| ())
+            .map_err(|e| e.to_string())
     })
 }
 

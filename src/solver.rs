@@ -27,7 +27,9 @@ pub enum SolverError {
         "temperature {value} K for phase {name:?} is not allowed: expected a finite value > 0 K"
     )]
     BadTemperature { name: String, value: f64 },
-    #[error("phase {0:?} is not a wall with evolve_temp = true: only evolving walls take a heat source")]
+    #[error(
+        "phase {0:?} is not a wall with evolve_temp = true: only evolving walls take a heat source"
+    )]
     NotAnEvolvingWall(String),
     #[error("heat source {value} W for phase {name:?} is not a finite number")]
     BadHeatSource { name: String, value: f64 },

@@ -44,6 +44,9 @@ fn c_program_steps_a_case_and_checks_heat_flow() {
         .unwrap();
     let stdout = String::from_utf8_lossy(&run.stdout);
     let stderr = String::from_utf8_lossy(&run.stderr);
-    assert!(run.status.success(), "C program failed:\n{stdout}\n{stderr}");
+    assert!(
+        run.status.success(),
+        "C program failed:\n{stdout}\n{stderr}"
+    );
     assert!(stdout.contains("Q_hot ="), "{stdout}");
 }

@@ -111,3 +111,31 @@ fn run_writes_monitors_and_a_vtk_series() {
     assert!(warm > 100, "{warm} particles between the wall temperatures");
     assert!(!dir.path().join("particles_00006.vtu.tmp").exists());
 }
+
+#[test]
+fn fmu_refuses_a_case_without_energy_transport() {
+    let dir = tempfile::tempdir().unwrap();
+    let case = dir.path().join("cold.toml");
+    let text = std::fs::read_to_string("examples/slab.toml")
+        .unwrap()
+        .replace("energy_transport = true", "energy_transport = false")
+        .replace(
+            "fields = [\"temperature\", \"temperature_rate\"]",
+            "fields = []",
+        );
+    std::fs::write(&case, text).unwrap();
+    let out_fmu = dir.path().join("cold.fmu");
+    let out = tool()
+        .args([
+            "fmu",
+            case.to_str().unwrap(),
+            "-o",
+            out_fmu.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("energy_transport = true"), "{err}");
+    assert!(!out_fmu.exists());
+}

@@ -82,7 +82,10 @@ unsafe fn call(
             inst.log(
                 fmi2Status::fmi2Error,
                 "logStatusError",
-                &format!("{name}: illegal call sequence: not allowed in state {:?}", inst.state),
+                &format!(
+                    "{name}: illegal call sequence: not allowed in state {:?}",
+                    inst.state
+                ),
             );
             return fmi2Status::fmi2Error;
         }
@@ -161,7 +164,9 @@ fn no_variables(kind: &str, vrs: &[fmi2ValueReference]) -> CallResult {
 }
 
 fn unsupported(what: &str) -> CallResult {
-    Err(CallError::refused(format!("{what} is not supported by this FMU")))
+    Err(CallError::refused(format!(
+        "{what} is not supported by this FMU"
+    )))
 }
 
 #[no_mangle]
@@ -186,7 +191,11 @@ pub unsafe extern "C" fn fmi2SetDebugLogging(
             let raw = slice(categories, n, "categories")?;
             let mut names = Vec::with_capacity(n);
             for &p in raw {
-                names.push(string(p, "category").map_err(CallError::refused)?.to_string());
+                names.push(
+                    string(p, "category")
+                        .map_err(CallError::refused)?
+                        .to_string(),
+                );
             }
             inst.logger.set(logging_on != FMI2_FALSE, &names)
         })
@@ -213,11 +222,18 @@ pub unsafe extern "C" fn fmi2Instantiate(
             .to_string();
         let logger = Logger::new(functions, &name, logging_on != FMI2_FALSE);
         let fail = |logger: &Logger, msg: &str| -> fmi2Component {
-            logger.log(fmi2Status::fmi2Error, "logStatusError", &format!("fmi2Instantiate: {msg}"));
+            logger.log(
+                fmi2Status::fmi2Error,
+                "logStatusError",
+                &format!("fmi2Instantiate: {msg}"),
+            );
             ptr::null_mut()
         };
         if fmu_type != FMI2_CO_SIMULATION {
-            return fail(&logger, "this FMU supports Co-Simulation only (fmuType = fmi2CoSimulation)");
+            return fail(
+                &logger,
+                "this FMU supports Co-Simulation only (fmuType = fmi2CoSimulation)",
+            );
         }
         let guid = match unsafe { string(guid, "fmuGUID") } {
             Ok(g) => g,
@@ -270,18 +286,24 @@ pub unsafe extern "C" fn fmi2SetupExperiment(
 #[no_mangle]
 pub unsafe extern "C" fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status {
     unsafe {
-        call(c, "fmi2EnterInitializationMode", Mask::ENTER_INITIALIZATION_MODE, |inst| {
-            inst.enter_initialization_mode()
-        })
+        call(
+            c,
+            "fmi2EnterInitializationMode",
+            Mask::ENTER_INITIALIZATION_MODE,
+            |inst| inst.enter_initialization_mode(),
+        )
     }
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status {
     unsafe {
-        call(c, "fmi2ExitInitializationMode", Mask::EXIT_INITIALIZATION_MODE, |inst| {
-            inst.exit_initialization_mode()
-        })
+        call(
+            c,
+            "fmi2ExitInitializationMode",
+            Mask::EXIT_INITIALIZATION_MODE,
+            |inst| inst.exit_initialization_mode(),
+        )
     }
 }
 
@@ -549,9 +571,12 @@ pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
     _dv_unknown: *mut fmi2Real,
 ) -> fmi2Status {
     unsafe {
-        call(c, "fmi2GetDirectionalDerivative", Mask::DIRECTIONAL_DERIVATIVE, |_| {
-            unsupported("fmi2GetDirectionalDerivative (providesDirectionalDerivative = false)")
-        })
+        call(
+            c,
+            "fmi2GetDirectionalDerivative",
+            Mask::DIRECTIONAL_DERIVATIVE,
+            |_| unsupported("fmi2GetDirectionalDerivative (providesDirectionalDerivative = false)"),
+        )
     }
 }
 
@@ -564,9 +589,12 @@ pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
     _value: *const fmi2Real,
 ) -> fmi2Status {
     unsafe {
-        call(c, "fmi2SetRealInputDerivatives", Mask::SET_INPUT_DERIVATIVES, |_| {
-            unsupported("fmi2SetRealInputDerivatives (canInterpolateInputs = false)")
-        })
+        call(
+            c,
+            "fmi2SetRealInputDerivatives",
+            Mask::SET_INPUT_DERIVATIVES,
+            |_| unsupported("fmi2SetRealInputDerivatives (canInterpolateInputs = false)"),
+        )
     }
 }
 
@@ -579,9 +607,12 @@ pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
     _value: *mut fmi2Real,
 ) -> fmi2Status {
     unsafe {
-        call(c, "fmi2GetRealOutputDerivatives", Mask::GET_OUTPUT_DERIVATIVES, |_| {
-            unsupported("fmi2GetRealOutputDerivatives (maxOutputDerivativeOrder = 0)")
-        })
+        call(
+            c,
+            "fmi2GetRealOutputDerivatives",
+            Mask::GET_OUTPUT_DERIVATIVES,
+            |_| unsupported("fmi2GetRealOutputDerivatives (maxOutputDerivativeOrder = 0)"),
+        )
     }
 }
 

@@ -64,10 +64,14 @@ mod tests {
         let back = deserialize("{g}", &bytes).unwrap();
         assert_eq!(back.time, 1.5);
         assert!(back.inputs[0].is_nan() && back.inputs[1] == 300.0);
-        assert!(deserialize("{other}", &bytes).unwrap_err().contains("saved by model"));
+        assert!(deserialize("{other}", &bytes)
+            .unwrap_err()
+            .contains("saved by model"));
         let mut wrong = bytes.clone();
         wrong[8] = 9;
-        assert!(deserialize("{g}", &wrong).unwrap_err().contains("format version"));
+        assert!(deserialize("{g}", &wrong)
+            .unwrap_err()
+            .contains("format version"));
         assert!(deserialize("{g}", &bytes[..bytes.len() - 3]).is_err());
         assert!(deserialize("{g}", b"garbage").is_err());
     }

@@ -102,8 +102,7 @@ impl Logger {
     pub fn log(&self, status: fmi2Status, category: &str, message: &str) {
         let Some(cb) = self.callback else { return };
         let always = status >= fmi2Status::fmi2Error;
-        let enabled = self.on
-            && Self::category_index(category).is_some_and(|i| self.categories[i]);
+        let enabled = self.on && Self::category_index(category).is_some_and(|i| self.categories[i]);
         if !(always || enabled) {
             return;
         }
@@ -181,11 +180,21 @@ pub fn resource_dir(location: &str) -> Result<PathBuf, String> {
 
 impl Instance {
     /// Loads the case from the FMU's resources and checks it is the one the GUID names.
-    pub fn new(name: &str, guid_expected: &str, resources: &Path, logger: Logger) -> Result<Self, (Logger, String)> {
+    pub fn new(
+        name: &str,
+        guid_expected: &str,
+        resources: &Path,
+        logger: Logger,
+    ) -> Result<Self, (Logger, String)> {
         let path = resources.join("case.toml");
         let text = match std::fs::read_to_string(&path) {
             Ok(t) => t,
-            Err(e) => return Err((logger, format!("cannot read the case {}: {e}", path.display()))),
+            Err(e) => {
+                return Err((
+                    logger,
+                    format!("cannot read the case {}: {e}", path.display()),
+                ))
+            }
         };
         let actual = guid(&text);
         if actual != guid_expected {
@@ -199,7 +208,10 @@ impl Instance {
             Err(e) => return Err((logger, format!("invalid case: {e}"))),
         };
         if !case.simulation.energy_transport {
-            return Err((logger, "the case has energy_transport = false; every FMU variable is thermal".into()));
+            return Err((
+                logger,
+                "the case has energy_transport = false; every FMU variable is thermal".into(),
+            ));
         }
         let variables = variables(&case);
         let materials: Vec<Material> = case
@@ -337,14 +349,20 @@ impl Instance {
     }
 
     fn apply_inputs(&self, solver: &mut Solver) -> CallResult {
-        for v in self.variables.iter().filter(|v| v.causality == Causality::Input) {
+        for v in self
+            .variables
+            .iter()
+            .filter(|v| v.causality == Causality::Input)
+        {
             let name = &self.base_case.phases[match v.role {
                 Role::WallT(p) | Role::WallHeatIn(p) => p,
                 _ => unreachable!("only walls have inputs"),
             }]
             .name;
             let r = match v.role {
-                Role::WallT(p) => solver.set_wall_temperature(name, self.wall_temperature_input(v.vr as usize, p)),
+                Role::WallT(p) => {
+                    solver.set_wall_temperature(name, self.wall_temperature_input(v.vr as usize, p))
+                }
                 Role::WallHeatIn(_) => solver.set_heat_source(name, self.inputs[v.vr as usize]),
                 _ => Ok(()),
             };
@@ -380,14 +398,22 @@ impl Instance {
                 Role::WallHeatFlux(p) => {
                     let w = &m.walls[wall_index(p)];
                     let q = self.heat_flow(&m, wall_index(p), step);
-                    if w.area > 0.0 { q / w.area } else { 0.0 }
+                    if w.area > 0.0 {
+                        q / w.area
+                    } else {
+                        0.0
+                    }
                 }
                 Role::WallHtc(p) => {
                     let w = &m.walls[wall_index(p)];
                     let q = self.heat_flow(&m, wall_index(p), step);
                     let dt = w.t_surface - finite_or(w.t_ref, w.t_surface);
                     // Undefined while wall and surroundings are at one temperature: 0.
-                    if w.area > 0.0 && dt.abs() > 1e-9 * w.t_surface { q / w.area / dt } else { 0.0 }
+                    if w.area > 0.0 && dt.abs() > 1e-9 * w.t_surface {
+                        q / w.area / dt
+                    } else {
+                        0.0
+                    }
                 }
                 Role::WallTRef(p) => {
                     let w = &m.walls[wall_index(p)];
@@ -413,7 +439,9 @@ impl Instance {
 
     pub fn setup_experiment(&mut self, start: f64, stop: Option<f64>) -> CallResult {
         if !start.is_finite() {
-            return Err(CallError::refused(format!("fmi2SetupExperiment: startTime = {start} is not finite")));
+            return Err(CallError::refused(format!(
+                "fmi2SetupExperiment: startTime = {start} is not finite"
+            )));
         }
         if let Some(t) = stop {
             if !(t.is_finite() && t > start) {
@@ -498,10 +526,15 @@ impl Instance {
             if !ok {
                 let expected = match v.role {
                     Role::WallHeatIn(_) => "a finite heat flow [W]",
-                    Role::WallT(_) | Role::Param(_, Property::Temp0) => "an absolute temperature > 0 K",
+                    Role::WallT(_) | Role::Param(_, Property::Temp0) => {
+                        "an absolute temperature > 0 K"
+                    }
                     _ => "a finite value > 0",
                 };
-                return Err(CallError::refused(format!("{} = {x} rejected: expected {expected}", v.name)));
+                return Err(CallError::refused(format!(
+                    "{} = {x} rejected: expected {expected}",
+                    v.name
+                )));
             }
         }
         for (vr, &x) in vrs.iter().zip(values) {
@@ -536,7 +569,9 @@ impl Instance {
     pub fn do_step(&mut self, t: f64, h: f64) -> CallResult {
         let tol = 1e-9 * t.abs().max(h.abs()).max(1.0);
         if !(h.is_finite() && h > 0.0) {
-            return Err(CallError::refused(format!("fmi2DoStep: communicationStepSize = {h} must be > 0")));
+            return Err(CallError::refused(format!(
+                "fmi2DoStep: communicationStepSize = {h} must be > 0"
+            )));
         }
         if !t.is_finite() || (t - self.time).abs() > tol {
             return Err(CallError::refused(format!(
@@ -595,7 +630,9 @@ impl Instance {
         self.inputs = s.inputs.clone();
         let result = match &s.solver {
             Some(snap) => self.solver().and_then(|solver| {
-                solver.restore(snap).map_err(|e| CallError::refused(e.to_string()))
+                solver
+                    .restore(snap)
+                    .map_err(|e| CallError::refused(e.to_string()))
             }),
             None => {
                 self.solver = None;
@@ -619,7 +656,9 @@ impl Instance {
         self.start_time = s.start_time;
         self.stop_time = s.stop_time;
         if let Some(snap) = &s.solver {
-            self.solver()?.restore(snap).map_err(|e| CallError::failed(e.to_string()))?;
+            self.solver()?
+                .restore(snap)
+                .map_err(|e| CallError::failed(e.to_string()))?;
         }
         self.time = s.time;
         self.outputs = s.outputs;

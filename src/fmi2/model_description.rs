@@ -40,8 +40,14 @@ const UNITS: [(&str, [i32; 4]); 7] = [
 /// Log categories the FMU knows; `fmi2SetDebugLogging` switches them.
 pub const LOG_CATEGORIES: [(&str, &str); 5] = [
     ("logStatusWarning", "Messages with status fmi2Warning"),
-    ("logStatusError", "Messages with status fmi2Error (always logged)"),
-    ("logStatusFatal", "Messages with status fmi2Fatal (always logged)"),
+    (
+        "logStatusError",
+        "Messages with status fmi2Error (always logged)",
+    ),
+    (
+        "logStatusFatal",
+        "Messages with status fmi2Fatal (always logged)",
+    ),
     ("logCalls", "Every FMI function call"),
     ("logSolver", "Solver set-up and substeps"),
 ];

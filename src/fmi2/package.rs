@@ -50,7 +50,9 @@ pub fn write_fmu(case_path: &Path, binary: &Path, out: &Path) -> Result<(), Pack
     };
     let case = Case::load(case_path)?;
     if !case.simulation.energy_transport {
-        return Err(PackageError::NoEnergyTransport(case_path.display().to_string()));
+        return Err(PackageError::NoEnergyTransport(
+            case_path.display().to_string(),
+        ));
     }
     // Particles must generate: an FMU whose case cannot run is refused here, not at
     // fmi2Instantiate on a user's machine.
@@ -74,7 +76,8 @@ pub fn write_fmu(case_path: &Path, binary: &Path, out: &Path) -> Result<(), Pack
     {
         let file = std::fs::File::create(&tmp).map_err(io(&tmp))?;
         let mut zip = zip::ZipWriter::new(file);
-        let opts = SimpleFileOptions::default().compression_method(zip::CompressionMethod::Deflated);
+        let opts =
+            SimpleFileOptions::default().compression_method(zip::CompressionMethod::Deflated);
         let mut add = |name: &str, data: &[u8]| -> Result<(), PackageError> {
             zip.start_file(name, opts).map_err(zip_err)?;
             zip.write_all(data).map_err(io(&tmp))

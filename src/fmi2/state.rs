@@ -104,7 +104,13 @@ mod tests {
         assert!(Mask::TERMINATE.contains(StepFailed));
         assert!(!Mask::EXIT_INITIALIZATION_MODE.contains(Instantiated));
         // After fmi2Fatal only fmi2FreeInstance is allowed.
-        for m in [Mask::RESET, Mask::GET, Mask::SET, Mask::FMU_STATE, Mask::DO_STEP] {
+        for m in [
+            Mask::RESET,
+            Mask::GET,
+            Mask::SET,
+            Mask::FMU_STATE,
+            Mask::DO_STEP,
+        ] {
             assert!(!m.contains(Fatal));
         }
         assert!(Mask::FREE_INSTANCE.contains(Fatal));

@@ -105,27 +105,98 @@ pub fn variables(case: &Case) -> Vec<Variable> {
         let n = &p.name;
         if p.kind.is_wall() {
             if p.evolve_temp {
-                add(format!("{n}.T"), format!("Mean temperature of wall {n}"), Output, "K", None, Role::WallT(pi));
+                add(
+                    format!("{n}.T"),
+                    format!("Mean temperature of wall {n}"),
+                    Output,
+                    "K",
+                    None,
+                    Role::WallT(pi),
+                );
             } else {
-                add(format!("{n}.T"), format!("Prescribed temperature of wall {n}"), Input, "K", Some(p.temp_0), Role::WallT(pi));
+                add(
+                    format!("{n}.T"),
+                    format!("Prescribed temperature of wall {n}"),
+                    Input,
+                    "K",
+                    Some(p.temp_0),
+                    Role::WallT(pi),
+                );
             }
             add(format!("{n}.Q"), format!("Heat flow from wall {n} into its surroundings, averaged over the last communication step"), Output, "W", None, Role::WallHeatFlow(pi));
-            add(format!("{n}.E"), format!("Energy that has left wall {n} since the start"), Output, "J", None, Role::WallEnergy(pi));
-            add(format!("{n}.q"), format!("Mean heat flux Q / A over the wetted area of wall {n}"), Output, "W/m2", None, Role::WallHeatFlux(pi));
-            add(format!("{n}.htc"), format!("Heat transfer coefficient q / (T_surface - T_ref) of wall {n}"), Output, "W/(m2.K)", None, Role::WallHtc(pi));
-            add(format!("{n}.T_ref"), format!("Near-wall reference temperature of the surroundings of wall {n}"), Output, "K", None, Role::WallTRef(pi));
+            add(
+                format!("{n}.E"),
+                format!("Energy that has left wall {n} since the start"),
+                Output,
+                "J",
+                None,
+                Role::WallEnergy(pi),
+            );
+            add(
+                format!("{n}.q"),
+                format!("Mean heat flux Q / A over the wetted area of wall {n}"),
+                Output,
+                "W/m2",
+                None,
+                Role::WallHeatFlux(pi),
+            );
+            add(
+                format!("{n}.htc"),
+                format!("Heat transfer coefficient q / (T_surface - T_ref) of wall {n}"),
+                Output,
+                "W/(m2.K)",
+                None,
+                Role::WallHtc(pi),
+            );
+            add(
+                format!("{n}.T_ref"),
+                format!("Near-wall reference temperature of the surroundings of wall {n}"),
+                Output,
+                "K",
+                None,
+                Role::WallTRef(pi),
+            );
             if p.evolve_temp {
-                add(format!("{n}.Q_in"), format!("Heat generated inside wall {n}, spread over its particles"), Input, "W", Some(0.0), Role::WallHeatIn(pi));
+                add(
+                    format!("{n}.Q_in"),
+                    format!("Heat generated inside wall {n}, spread over its particles"),
+                    Input,
+                    "W",
+                    Some(0.0),
+                    Role::WallHeatIn(pi),
+                );
             }
         } else if p.kind == PhaseKind::Fluid {
-            add(format!("{n}.T_mean"), format!("Mass-weighted mean temperature of fluid {n}"), Output, "K", None, Role::FluidTMean(pi));
-            add(format!("{n}.T_min"), format!("Lowest particle temperature of fluid {n}"), Output, "K", None, Role::FluidTMin(pi));
-            add(format!("{n}.T_max"), format!("Highest particle temperature of fluid {n}"), Output, "K", None, Role::FluidTMax(pi));
+            add(
+                format!("{n}.T_mean"),
+                format!("Mass-weighted mean temperature of fluid {n}"),
+                Output,
+                "K",
+                None,
+                Role::FluidTMean(pi),
+            );
+            add(
+                format!("{n}.T_min"),
+                format!("Lowest particle temperature of fluid {n}"),
+                Output,
+                "K",
+                None,
+                Role::FluidTMin(pi),
+            );
+            add(
+                format!("{n}.T_max"),
+                format!("Highest particle temperature of fluid {n}"),
+                Output,
+                "K",
+                None,
+                Role::FluidTMax(pi),
+            );
         }
     }
     add(
         "stored_energy".into(),
-        "Heat stored in the evolving particles, sum of m cp T over fluids and evolving walls".into(),
+        "Heat stored in the evolving particles, sum of m cp T over fluids and evolving walls"
+            .into(),
         Output,
         "J",
         None,
@@ -133,9 +204,30 @@ pub fn variables(case: &Case) -> Vec<Variable> {
     );
     for (pi, p) in case.phases.iter().enumerate() {
         let n = &p.name;
-        add(format!("{n}.temp_0"), format!("Initial temperature of phase {n}"), Parameter, "K", Some(p.temp_0), Role::Param(pi, Property::Temp0));
-        add(format!("{n}.heat_cap"), format!("Specific heat capacity of phase {n}"), Parameter, "J/(kg.K)", Some(p.heat_cap), Role::Param(pi, Property::HeatCap));
-        add(format!("{n}.heat_cond"), format!("Thermal conductivity of phase {n}"), Parameter, "W/(m.K)", Some(p.heat_cond), Role::Param(pi, Property::HeatCond));
+        add(
+            format!("{n}.temp_0"),
+            format!("Initial temperature of phase {n}"),
+            Parameter,
+            "K",
+            Some(p.temp_0),
+            Role::Param(pi, Property::Temp0),
+        );
+        add(
+            format!("{n}.heat_cap"),
+            format!("Specific heat capacity of phase {n}"),
+            Parameter,
+            "J/(kg.K)",
+            Some(p.heat_cap),
+            Role::Param(pi, Property::HeatCap),
+        );
+        add(
+            format!("{n}.heat_cond"),
+            format!("Thermal conductivity of phase {n}"),
+            Parameter,
+            "W/(m.K)",
+            Some(p.heat_cond),
+            Role::Param(pi, Property::HeatCond),
+        );
     }
     vars
 }
