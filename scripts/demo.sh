@@ -1,13 +1,13 @@
 #!/usr/bin/env bash
-# Builds the solver, runs the bundled slab case and plots SPH against the closed form.
+# The main job from a fresh clone: build the FMU of the bundled case, co-simulate it with a
+# lumped thermal-mass FMU from fmpy, print a table and write a plot.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+./scripts/setup_python.sh
 cargo build --release --quiet
-./target/release/sph-thermal check examples/slab.toml
-./target/release/sph-thermal run examples/slab.toml
-if [ ! -x .venv/bin/python ]; then
-    python3 -m venv .venv
-    .venv/bin/pip install --quiet --upgrade pip
-    .venv/bin/pip install --quiet -r scripts/requirements.txt
-fi
-.venv/bin/python scripts/plot_validation.py
+mkdir -p output
+./target/release/sph-thermal fmu examples/emotor_cooling.toml -o output/emotor_cooling.fmu
+.venv/bin/pythonfmu build -f examples/thermal_mass.py -d output >/dev/null
+.venv/bin/python -m fmpy.cli validate output/emotor_cooling.fmu
+.venv/bin/python examples/cosimulate.py output/emotor_cooling.fmu output/ThermalMass.fmu \
+    --plot output/cosimulation.png

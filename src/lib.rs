@@ -14,6 +14,7 @@ pub mod kernel;
 pub mod monitors;
 pub mod neighbours;
 pub mod output;
+pub mod parallel;
 pub mod particles;
 pub mod physics;
 pub mod run;

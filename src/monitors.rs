@@ -195,20 +195,19 @@ impl Monitors {
 
 /// Mass-weighted mean, minimum and maximum temperature of the particles of `phase`.
 pub fn phase_temperatures(parts: &Particles, phase: u16) -> (f64, f64, f64) {
-    let (mt, m, lo, hi) = (0..parts.len())
-        .into_par_iter()
-        .filter(|&i| parts.phase[i] == phase)
-        .map(|i| {
-            (
-                parts.mass[i] * parts.temp[i],
-                parts.mass[i],
-                parts.temp[i],
-                parts.temp[i],
-            )
-        })
-        .reduce(
-            || (0.0, 0.0, f64::INFINITY, f64::NEG_INFINITY),
-            |a, b| (a.0 + b.0, a.1 + b.1, a.2.min(b.2), a.3.max(b.3)),
-        );
+    let none = (0.0, 0.0, f64::INFINITY, f64::NEG_INFINITY);
+    let (mt, m, lo, hi) = crate::parallel::map_reduce(
+        parts.len(),
+        none,
+        |i| {
+            if parts.phase[i] == phase {
+                let t = parts.temp[i];
+                (parts.mass[i] * t, parts.mass[i], t, t)
+            } else {
+                none
+            }
+        },
+        |a, b| (a.0 + b.0, a.1 + b.1, a.2.min(b.2), a.3.max(b.3)),
+    );
     (mt / m, lo, hi)
 }

@@ -49,21 +49,28 @@ impl Particles {
 
     /// Total thermal energy sum m cp T [J].
     pub fn thermal_energy(&self) -> f64 {
-        use rayon::prelude::*;
-        (0..self.len())
-            .into_par_iter()
-            .map(|i| self.capacity(i) * self.temp[i])
-            .sum()
+        crate::parallel::map_reduce(
+            self.len(),
+            0.0,
+            |i| self.capacity(i) * self.temp[i],
+            |a, b| a + b,
+        )
     }
 
     /// Thermal energy of the particles whose temperature evolves [J].
     pub fn stored_energy(&self) -> f64 {
-        use rayon::prelude::*;
-        (0..self.len())
-            .into_par_iter()
-            .filter(|&i| self.evolve[i])
-            .map(|i| self.capacity(i) * self.temp[i])
-            .sum()
+        crate::parallel::map_reduce(
+            self.len(),
+            0.0,
+            |i| {
+                if self.evolve[i] {
+                    self.capacity(i) * self.temp[i]
+                } else {
+                    0.0
+                }
+            },
+            |a, b| a + b,
+        )
     }
 
     #[allow(clippy::too_many_arguments)]

@@ -340,13 +340,14 @@ impl Solver {
                 value,
             });
         }
+        // A plain loop: cheap next to a step even for 10^6 particles, and it spares small
+        // cases the thread wake-ups.
         let pi = pi as u16;
-        self.parts
-            .temp
-            .par_iter_mut()
-            .zip(self.parts.phase.par_iter())
-            .filter(|(_, &p)| p == pi)
-            .for_each(|(t, _)| *t = value);
+        for (t, &p) in self.parts.temp.iter_mut().zip(&self.parts.phase) {
+            if p == pi {
+                *t = value;
+            }
+        }
         Ok(())
     }
 
@@ -415,6 +416,11 @@ impl Solver {
         self.wall_energy.copy_from_slice(&s.wall_energy);
         self.evaluate();
         Ok(())
+    }
+
+    /// Cumulative energy out of each wall phase [J], in the order of [`Monitors::walls`].
+    pub fn wall_energies(&self) -> &[f64] {
+        &self.wall_energy
     }
 
     /// Every monitor at the current time.

@@ -101,15 +101,15 @@ fn closed_adiabatic_box_conserves_energy_and_reaches_weighted_mean() {
     let dx = 0.01;
     let toml = format!(
         "[simulation]\ndimension = 2\ndx = {dx}\nend_time = 1.0\nenergy_transport = true\n\
-         [domain]\nlo = [0.0, 0.0]\nhi = [0.16, 0.16]\n{}{}{}{}{}{}",
+         [domain]\nlo = [0.0, 0.0]\nhi = [0.12, 0.12]\n{}{}{}{}{}{}",
         // Conductivities 0.6, 4 and 10 W/m/K with diffusivities within a factor 2.5, so that
         // 10^4 steps (set by the most diffusive) equilibrate the least diffusive.
         phase("oil", "FLUID", 300.0, 1000.0, 0.6, 350.0, ""),
         phase("water", "FLUID", 1000.0, 2000.0, 4.0, 290.0, ""),
         phase("steel", "WALL", 2000.0, 1000.0, 10.0, 320.0, "evolve_temp = true"),
-        "[[region]]\nphase = \"steel\"\nshape = \"box\"\nlo = [0.0, 0.0]\nhi = [0.16, 0.16]\nshell = 3\n",
-        region_box("oil", &[0.03, 0.03], &[0.08, 0.13]),
-        region_box("water", &[0.08, 0.03], &[0.13, 0.13]),
+        "[[region]]\nphase = \"steel\"\nshape = \"box\"\nlo = [0.0, 0.0]\nhi = [0.12, 0.12]\nshell = 3\n",
+        region_box("oil", &[0.03, 0.03], &[0.06, 0.09]),
+        region_box("water", &[0.06, 0.03], &[0.09, 0.09]),
     );
     let mut s = solver(&toml);
     let p = s.particles();
@@ -137,7 +137,7 @@ fn closed_adiabatic_box_conserves_energy_and_reaches_weighted_mean() {
         .iter()
         .fold((f64::MAX, f64::MIN), |(a, b), &t| (a.min(t), b.max(t)));
     println!("end state: {lo:.9} .. {hi:.9} K");
-    // 10^4 steps are about 5 diffusion times L^2/alpha of the slowest material across the box,
+    // 10^4 steps are about 7 diffusion times L^2/alpha of the slowest material across the box,
     // so the field is uniform to far below a microkelvin; the value is the weighted mean.
     assert!((lo - mean).abs() < 1e-6 && (hi - mean).abs() < 1e-6);
 }

@@ -588,7 +588,7 @@ impl Instance {
             }
         }
         let solver = self.solver()?;
-        let before: Vec<f64> = solver.monitors().walls.iter().map(|w| w.energy).collect();
+        let before = solver.wall_energies().to_vec();
         let substeps = solver
             .advance_to(target)
             .map_err(|e| CallError::failed(format!("fmi2DoStep: {e}")))?;
