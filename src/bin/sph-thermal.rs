@@ -172,9 +172,15 @@ fn check(path: &Path, iterations: usize) -> Result<()> {
             info.laplacian_scale
         );
         let steps = ((sim.end_time - sim.start_time) / info.dt).ceil();
+        let materials = sim.dt_factor * info.diffusion_time;
+        let capped = if info.dt < materials {
+            ", capped by the maximum-principle limit"
+        } else {
+            ""
+        };
         println!(
-            "time step: {:.6e} s (dt_factor {} x min(rho cp h^2/k) = {:.6e} s, capped by the maximum-principle limit); {steps} steps to the end time",
-            info.dt, sim.dt_factor, sim.dt_factor * info.diffusion_time
+            "time step: {:.6e} s (dt_factor {} x min(rho cp h^2/k) = {materials:.6e} s{capped}); {steps} steps to the end time",
+            info.dt, sim.dt_factor
         );
         let pos = solver.positivity_limit();
         println!(
