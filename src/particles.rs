@@ -73,6 +73,27 @@ impl Particles {
         )
     }
 
+    /// Adds a particle of volume `volume` made of `phase` (index `index`) at temperature `temp`.
+    pub fn push_of_phase(
+        &mut self,
+        pos: [f64; 3],
+        index: usize,
+        phase: &crate::case::Phase,
+        volume: f64,
+        temp: f64,
+    ) {
+        self.push(
+            pos,
+            index as u16,
+            phase.rho_0 * volume,
+            phase.rho_0,
+            phase.heat_cap,
+            phase.heat_cond,
+            temp,
+            phase.evolve_temp,
+        );
+    }
+
     #[allow(clippy::too_many_arguments)]
     pub fn push(
         &mut self,

@@ -131,6 +131,19 @@ pub struct Material {
     pub heat_cond: f64,
 }
 
+impl Material {
+    fn of_case(case: &Case) -> Vec<Material> {
+        case.phases
+            .iter()
+            .map(|p| Material {
+                temp_0: p.temp_0,
+                heat_cap: p.heat_cap,
+                heat_cond: p.heat_cond,
+            })
+            .collect()
+    }
+}
+
 /// Everything an FMU state holds: restoring it continues bit for bit.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FmuState {
@@ -214,15 +227,7 @@ impl Instance {
             ));
         }
         let variables = variables(&case);
-        let materials: Vec<Material> = case
-            .phases
-            .iter()
-            .map(|p| Material {
-                temp_0: p.temp_0,
-                heat_cap: p.heat_cap,
-                heat_cond: p.heat_cond,
-            })
-            .collect();
+        let materials = Material::of_case(&case);
         let n = variables.len();
         let mut inst = Instance {
             name: name.to_string(),
@@ -248,16 +253,7 @@ impl Instance {
     /// Back to the state right after instantiation.
     pub fn reset(&mut self) {
         self.state = State::Instantiated;
-        self.materials = self
-            .base_case
-            .phases
-            .iter()
-            .map(|p| Material {
-                temp_0: p.temp_0,
-                heat_cap: p.heat_cap,
-                heat_cond: p.heat_cond,
-            })
-            .collect();
+        self.materials = Material::of_case(&self.base_case);
         for v in &self.variables {
             self.inputs[v.vr as usize] = match (v.causality, v.role) {
                 (Causality::Input, Role::WallHeatIn(_)) => 0.0,

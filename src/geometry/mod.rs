@@ -207,16 +207,7 @@ pub fn generate(case: &Case) -> Result<Particles, CaseError> {
             }
             None => phase.temp_0,
         };
-        parts.push(
-            p,
-            pi as u16,
-            phase.rho_0 * volume,
-            phase.rho_0,
-            phase.heat_cap,
-            phase.heat_cond,
-            temp,
-            phase.evolve_temp,
-        );
+        parts.push_of_phase(p, pi, phase, volume, temp);
     }
     drop(evaluators);
 
