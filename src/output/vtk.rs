@@ -1,0 +1,150 @@
+//! VTK XML unstructured grids (`.vtu`), one per output time, with vertex cells, and a `.pvd`
+//! collection that ParaView opens as a time series. Arrays are base64-encoded binary (the
+//! `binary` inline format, UInt64 headers).
+
+use std::io::{self, Write};
+use std::path::{Path, PathBuf};
+
+use base64::Engine;
+use quick_xml::events::{BytesDecl, BytesEnd, BytesStart, BytesText, Event};
+use quick_xml::Writer;
+
+use crate::case::Field;
+use crate::particles::Particles;
+
+fn encode(bytes: &[u8]) -> String {
+    let mut block = Vec::with_capacity(8 + bytes.len());
+    block.extend_from_slice(&(bytes.len() as u64).to_le_bytes());
+    block.extend_from_slice(bytes);
+    base64::engine::general_purpose::STANDARD.encode(block)
+}
+
+fn f64_bytes(v: impl Iterator<Item = f64>) -> Vec<u8> {
+    v.flat_map(f64::to_le_bytes).collect()
+}
+
+fn data_array<W: Write>(
+    w: &mut Writer<W>,
+    name: &str,
+    ty: &str,
+    components: usize,
+    bytes: &[u8],
+) -> io::Result<()> {
+    let mut start = BytesStart::new("DataArray");
+    start.push_attribute(("type", ty));
+    start.push_attribute(("Name", name));
+    start.push_attribute(("NumberOfComponents", components.to_string().as_str()));
+    start.push_attribute(("format", "binary"));
+    w.write_event(Event::Start(start))?;
+    w.write_event(Event::Text(BytesText::new(&encode(bytes))))?;
+    w.write_event(Event::End(BytesEnd::new("DataArray")))?;
+    Ok(())
+}
+
+/// Writes the particles (positions, `phase`, `id` and the requested fields) to `path`.
+pub fn write_vtu(path: &Path, parts: &Particles, fields: &[Field]) -> io::Result<()> {
+    super::write_atomic(path, |out| {
+        let n = parts.len();
+        let mut w = Writer::new_with_indent(out, b' ', 1);
+        w.write_event(Event::Decl(BytesDecl::new("1.0", None, None)))?;
+        let mut root = BytesStart::new("VTKFile");
+        root.push_attribute(("type", "UnstructuredGrid"));
+        root.push_attribute(("version", "1.0"));
+        root.push_attribute(("byte_order", "LittleEndian"));
+        root.push_attribute(("header_type", "UInt64"));
+        w.write_event(Event::Start(root))?;
+        w.write_event(Event::Start(BytesStart::new("UnstructuredGrid")))?;
+        let mut piece = BytesStart::new("Piece");
+        piece.push_attribute(("NumberOfPoints", n.to_string().as_str()));
+        piece.push_attribute(("NumberOfCells", n.to_string().as_str()));
+        w.write_event(Event::Start(piece))?;
+
+        w.write_event(Event::Start(BytesStart::new("Points")))?;
+        let pts = f64_bytes((0..n).flat_map(|i| parts.position(i)));
+        data_array(&mut w, "Points", "Float64", 3, &pts)?;
+        w.write_event(Event::End(BytesEnd::new("Points")))?;
+
+        w.write_event(Event::Start(BytesStart::new("Cells")))?;
+        let conn: Vec<u8> = (0..n as i64).flat_map(i64::to_le_bytes).collect();
+        data_array(&mut w, "connectivity", "Int64", 1, &conn)?;
+        let offs: Vec<u8> = (1..=n as i64).flat_map(i64::to_le_bytes).collect();
+        data_array(&mut w, "offsets", "Int64", 1, &offs)?;
+        let types = vec![1u8; n]; // VTK_VERTEX
+        data_array(&mut w, "types", "UInt8", 1, &types)?;
+        w.write_event(Event::End(BytesEnd::new("Cells")))?;
+
+        let mut pd = BytesStart::new("PointData");
+        if let Some(f) = fields.first() {
+            pd.push_attribute(("Scalars", f.name()));
+        }
+        w.write_event(Event::Start(pd))?;
+        let phase: Vec<u8> = parts
+            .phase
+            .iter()
+            .flat_map(|&p| (p as i32).to_le_bytes())
+            .collect();
+        data_array(&mut w, "phase", "Int32", 1, &phase)?;
+        let id: Vec<u8> = parts.id.iter().flat_map(|&p| p.to_le_bytes()).collect();
+        data_array(&mut w, "id", "UInt32", 1, &id)?;
+        for f in fields {
+            let values: &[f64] = match f {
+                Field::Temperature => &parts.temp,
+                Field::TemperatureRate => &parts.temp_rate,
+                Field::Density => &parts.rho,
+                Field::Mass => &parts.mass,
+                Field::HeatCond => &parts.heat_cond,
+                Field::HeatCap => &parts.heat_cap,
+            };
+            data_array(
+                &mut w,
+                f.name(),
+                "Float64",
+                1,
+                &f64_bytes(values.iter().copied()),
+            )?;
+        }
+        w.write_event(Event::End(BytesEnd::new("PointData")))?;
+        w.write_event(Event::End(BytesEnd::new("Piece")))?;
+        w.write_event(Event::End(BytesEnd::new("UnstructuredGrid")))?;
+        w.write_event(Event::End(BytesEnd::new("VTKFile")))?;
+        Ok(())
+    })
+}
+
+/// A `.pvd` time series; rewritten after each new file so it is always complete.
+pub struct Series {
+    path: PathBuf,
+    entries: Vec<(f64, String)>,
+}
+
+impl Series {
+    pub fn new(path: PathBuf) -> Self {
+        Series {
+            path,
+            entries: Vec::new(),
+        }
+    }
+
+    pub fn push(&mut self, time: f64, file_name: String) -> io::Result<()> {
+        self.entries.push((time, file_name));
+        super::write_atomic(&self.path, |out| {
+            let mut w = Writer::new_with_indent(out, b' ', 1);
+            w.write_event(Event::Decl(BytesDecl::new("1.0", None, None)))?;
+            let mut root = BytesStart::new("VTKFile");
+            root.push_attribute(("type", "Collection"));
+            root.push_attribute(("version", "0.1"));
+            w.write_event(Event::Start(root))?;
+            w.write_event(Event::Start(BytesStart::new("Collection")))?;
+            for (t, f) in &self.entries {
+                let mut e = BytesStart::new("DataSet");
+                e.push_attribute(("timestep", format!("{t:e}").as_str()));
+                e.push_attribute(("part", "0"));
+                e.push_attribute(("file", f.as_str()));
+                w.write_event(Event::Empty(e))?;
+            }
+            w.write_event(Event::End(BytesEnd::new("Collection")))?;
+            w.write_event(Event::End(BytesEnd::new("VTKFile")))?;
+            Ok(())
+        })
+    }
+}
