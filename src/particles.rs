@@ -22,6 +22,12 @@ pub struct Particles {
     pub temp_rate: Vec<f64>,
     /// Whether the particle integrates its temperature (FLUID, or a wall with evolve_temp).
     pub evolve: Vec<bool>,
+    /// Velocity [m/s] (zero while the fluid is at rest).
+    pub vx: Vec<f64>,
+    pub vy: Vec<f64>,
+    pub vz: Vec<f64>,
+    /// Pressure [Pa] (fluid dynamics only).
+    pub pressure: Vec<f64>,
 }
 
 impl Particles {
@@ -118,6 +124,14 @@ impl Particles {
         self.temp.push(temp);
         self.temp_rate.push(0.0);
         self.evolve.push(evolve);
+        self.vx.push(0.0);
+        self.vy.push(0.0);
+        self.vz.push(0.0);
+        self.pressure.push(0.0);
+    }
+
+    pub fn velocity(&self, i: usize) -> [f64; 3] {
+        [self.vx[i], self.vy[i], self.vz[i]]
     }
 
     /// Reorders every field so that new index `n` holds old particle `order[n]`.
@@ -137,11 +151,15 @@ impl Particles {
         apply(&mut self.temp, order);
         apply(&mut self.temp_rate, order);
         apply(&mut self.evolve, order);
+        apply(&mut self.vx, order);
+        apply(&mut self.vy, order);
+        apply(&mut self.vz, order);
+        apply(&mut self.pressure, order);
     }
 
     /// Bytes held by the particle arrays.
     pub fn bytes(&self) -> usize {
         let n = self.x.capacity();
-        n * (10 * std::mem::size_of::<f64>() + 2 + 4 + 1)
+        n * (14 * std::mem::size_of::<f64>() + 2 + 4 + 1)
     }
 }

@@ -15,6 +15,7 @@ use crate::monitors::{phase_temperatures, FluidMonitor, Monitors, WallMonitor, W
 use crate::neighbours::CellList;
 use crate::particles::Particles;
 use crate::physics::energy::{laplacian_scale, Conduction};
+use crate::physics::fluid::{Fluid, FluidRates, WallState};
 
 /// Errors from driving a simulation (the case itself was valid).
 #[derive(Debug, thiserror::Error)]
@@ -74,6 +75,25 @@ pub struct Solver {
     /// rate it gives each of its particles [K/s].
     heat_source: Vec<f64>,
     source_rate: Vec<f64>,
+    /// Weakly-compressible fluid dynamics, when the case switches it on.
+    fluid: Option<Fluid>,
+    wall_state: WallState,
+    /// Fluid rates at the current state (first same as last in the kick-drift-kick scheme).
+    fluid_rates: FluidRates,
+}
+
+/// Positions, velocities and densities of moving particles, in the solver's particle order
+/// (identified by particle id).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Kinematics {
+    pub id: Vec<u32>,
+    pub x: Vec<f64>,
+    pub y: Vec<f64>,
+    pub z: Vec<f64>,
+    pub vx: Vec<f64>,
+    pub vy: Vec<f64>,
+    pub vz: Vec<f64>,
+    pub rho: Vec<f64>,
 }
 
 /// The evolving state of a solver: enough to continue bit for bit from where it was taken.
@@ -84,6 +104,8 @@ pub struct Snapshot {
     pub temp: Vec<f64>,
     pub wall_energy: Vec<f64>,
     pub heat_source: Vec<f64>,
+    /// Present when the fluid moves.
+    pub kinematics: Option<Kinematics>,
 }
 
 impl Solver {
@@ -116,10 +138,108 @@ impl Solver {
             temp_next: Vec::new(),
             heat_source: Vec::new(),
             source_rate: Vec::new(),
+            fluid: Fluid::new(&case),
+            wall_state: WallState::default(),
+            fluid_rates: FluidRates::default(),
             case,
         };
         s.setup();
+        s.fluid_forces();
         s
+    }
+
+    /// Wall states and fluid rates at the current positions (no-op at rest).
+    fn fluid_forces(&mut self) {
+        if let Some(fluid) = &self.fluid {
+            fluid.wall_state(&self.parts, &self.cells, self.kernel.as_ref(), &mut self.wall_state);
+            fluid.rates(
+                &self.parts,
+                &self.cells,
+                self.kernel.as_ref(),
+                &self.wall_state,
+                &mut self.fluid_rates,
+            );
+            self.parts.pressure.copy_from_slice(&self.wall_state.pressure);
+        }
+    }
+
+    /// After particles moved: re-sort by cell and rebuild what depends on positions.
+    fn rebuild_neighbours(&mut self) {
+        self.cells.sort(&mut self.parts);
+        let sim = &self.case.simulation;
+        let eta2 = (sim.eta_factor * sim.h()).powi(2);
+        if sim.energy_transport {
+            self.conduction = Conduction::build(
+                &self.parts,
+                &self.cells,
+                self.kernel.as_ref(),
+                eta2,
+                self.scale,
+            );
+        }
+        for s in &mut self.surfaces {
+            *s = WallSurface::build(&self.parts, &self.cells, self.kernel.as_ref(), s.phase);
+        }
+    }
+
+    /// Kick-drift-kick (velocity Verlet, second order) for the fluid particles; walls stay.
+    fn move_fluid(&mut self, dt: f64) {
+        let Some(fluid) = &self.fluid else { return };
+        let half = 0.5 * dt;
+        let kick = |parts: &mut Particles, rates: &FluidRates| {
+            for i in 0..parts.len() {
+                if fluid.is_fluid(parts.phase[i]) {
+                    let a = rates.accel[i];
+                    parts.vx[i] += half * a[0];
+                    parts.vy[i] += half * a[1];
+                    parts.vz[i] += half * a[2];
+                    parts.rho[i] += half * rates.drho[i];
+                }
+            }
+        };
+        kick(&mut self.parts, &self.fluid_rates);
+        let dom = &self.case.domain;
+        let p = &mut self.parts;
+        for i in 0..p.len() {
+            if !fluid.is_fluid(p.phase[i]) {
+                continue;
+            }
+            p.x[i] += dt * p.vx[i];
+            p.y[i] += dt * p.vy[i];
+            p.z[i] += dt * p.vz[i];
+            for (a, x) in [&mut p.x[i], &mut p.y[i], &mut p.z[i]].into_iter().enumerate() {
+                if dom.periodic[a] {
+                    *x = dom.lo[a] + (*x - dom.lo[a]).rem_euclid(dom.length(a));
+                }
+            }
+        }
+        self.rebuild_neighbours();
+        self.fluid_forces();
+        let Some(fluid) = &self.fluid else { return };
+        let half = 0.5 * dt;
+        for i in 0..self.parts.len() {
+            if fluid.is_fluid(self.parts.phase[i]) {
+                let a = self.fluid_rates.accel[i];
+                self.parts.vx[i] += half * a[0];
+                self.parts.vy[i] += half * a[1];
+                self.parts.vz[i] += half * a[2];
+                self.parts.rho[i] += half * self.fluid_rates.drho[i];
+            }
+        }
+    }
+
+    /// Whether the fluid moves (fluid dynamics on).
+    pub fn is_moving(&self) -> bool {
+        self.fluid.is_some()
+    }
+
+    /// Stable step now: the thermal bound, and with moving fluid the acoustic, viscous and
+    /// body-force bounds at the current velocities and accelerations.
+    pub fn stable_step(&self) -> f64 {
+        match &self.fluid {
+            Some(f) => self.dt_max.min(f.time_step(&self.parts, &self.fluid_rates)),
+            None => self.dt_max,
+        }
     }
 
     /// (Re)builds everything derived from positions and materials.
@@ -265,8 +385,10 @@ impl Solver {
             .sum::<f64>()
     }
 
-    /// One explicit (forward Euler) step of length `dt`.
+    /// One step of length `dt`: the fluid moves (when it does), then the energy equation
+    /// takes an explicit (forward Euler) step on the new configuration.
     pub fn step(&mut self, dt: f64) {
+        self.move_fluid(dt);
         if self.case.simulation.energy_transport {
             self.conduction.sweep(
                 &self.parts.temp,
@@ -306,6 +428,20 @@ impl Solver {
         }
         if span == 0.0 {
             return Ok(0);
+        }
+        if self.fluid.is_some() {
+            // The fluid's bounds change with the flow: choose each step anew, in equal parts
+            // of what is left so the last one lands on the target.
+            let mut steps = 0;
+            while target - self.time > 0.0 {
+                let left = target - self.time;
+                let n = (left / self.stable_step()).ceil().max(1.0);
+                let dt = if n <= 1.0 { left } else { left / n };
+                self.step(dt);
+                steps += 1;
+            }
+            self.time = target;
+            return Ok(steps);
         }
         let n = (span / self.dt_max).ceil().max(1.0) as u64;
         let dt = span / n as f64;
@@ -390,6 +526,19 @@ impl Solver {
             temp: self.parts.temp.clone(),
             wall_energy: self.wall_energy.clone(),
             heat_source: self.heat_source.clone(),
+            kinematics: self.fluid.as_ref().map(|_| {
+                let p = &self.parts;
+                Kinematics {
+                    id: p.id.clone(),
+                    x: p.x.clone(),
+                    y: p.y.clone(),
+                    z: p.z.clone(),
+                    vx: p.vx.clone(),
+                    vy: p.vy.clone(),
+                    vz: p.vz.clone(),
+                    rho: p.rho.clone(),
+                }
+            }),
         }
     }
 
@@ -410,10 +559,37 @@ impl Solver {
                 self.set_heat_source(&name, w)?;
             }
         }
+        if let Some(k) = &s.kinematics {
+            if k.id.len() != self.parts.len() || self.fluid.is_none() {
+                return Err(SolverError::SnapshotMismatch {
+                    particles: k.id.len(),
+                    expected: self.parts.len(),
+                });
+            }
+            // Put the particles in the saved order, then take the saved state.
+            let mut at = vec![usize::MAX; self.parts.len()];
+            for (i, &id) in self.parts.id.iter().enumerate() {
+                at[id as usize] = i;
+            }
+            let order: Vec<usize> = k.id.iter().map(|&id| at[id as usize]).collect();
+            self.parts.permute(&order);
+            let p = &mut self.parts;
+            p.x.copy_from_slice(&k.x);
+            p.y.copy_from_slice(&k.y);
+            p.z.copy_from_slice(&k.z);
+            p.vx.copy_from_slice(&k.vx);
+            p.vy.copy_from_slice(&k.vy);
+            p.vz.copy_from_slice(&k.vz);
+            p.rho.copy_from_slice(&k.rho);
+        }
         self.time = s.time;
         self.steps = s.steps;
         self.parts.temp.copy_from_slice(&s.temp);
         self.wall_energy.copy_from_slice(&s.wall_energy);
+        if s.kinematics.is_some() {
+            self.rebuild_neighbours();
+            self.fluid_forces();
+        }
         self.evaluate();
         Ok(())
     }

@@ -13,8 +13,12 @@ fn package(dir: &Path) -> PathBuf {
     let exe = std::env::current_exe().unwrap();
     let lib = exe.parent().unwrap().join("libsph_thermal.so");
     let out = dir.join("emotor_cooling.fmu");
-    sph_thermal::fmi2::package::write_fmu(&root.join("examples/emotor_cooling.toml"), &lib, &out)
-        .unwrap();
+    sph_thermal::fmi2::package::write_fmu(
+        &root.join("examples/emotor_cooling.toml"),
+        Some(&lib),
+        &out,
+    )
+    .unwrap();
     out
 }
 

@@ -258,10 +258,7 @@ fn run(path: &Path, output: Option<PathBuf>, quiet: bool) -> Result<()> {
 }
 
 fn fmu(case: &Path, output: &Path, binary: Option<PathBuf>) -> Result<()> {
-    let binary = binary
-        .or_else(sph_thermal::fmi2::package::default_binary)
-        .ok_or("cannot find libsph_thermal.so next to this executable: pass --binary")?;
-    sph_thermal::fmi2::package::write_fmu(case, &binary, output)?;
+    sph_thermal::fmi2::package::write_fmu(case, binary.as_deref(), output)?;
     println!("wrote {}", output.display());
     Ok(())
 }

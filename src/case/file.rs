@@ -39,6 +39,16 @@ pub struct SimulationFile {
     pub eta_factor: Option<Spanned<f64>>,
     #[serde(default)]
     pub laplacian_correction: Option<bool>,
+    #[serde(default)]
+    pub fluid_dynamics: Option<bool>,
+    #[serde(default)]
+    pub gravity: Option<Spanned<Vec<f64>>>,
+    #[serde(default)]
+    pub sound_speed: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub ref_velocity: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub density_diffusion: Option<Spanned<f64>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -75,6 +85,8 @@ pub struct PhaseFile {
     pub heat_cond: Spanned<f64>,
     #[serde(default)]
     pub evolve_temp: Option<Spanned<bool>>,
+    #[serde(default)]
+    pub dyn_visc: Option<Spanned<f64>>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]

@@ -103,6 +103,19 @@ pub struct Simulation {
     pub eta_factor: f64,
     /// Rescale the conduction operator so it is exact for quadratic fields on the initial lattice.
     pub laplacian_correction: bool,
+    /// Weakly-compressible fluid dynamics; `None` keeps the fluid at rest (conduction only).
+    pub fluid: Option<FluidParams>,
+}
+
+/// Parameters of the weakly-compressible fluid (physics.md §4).
+#[derive(Debug, Clone, PartialEq)]
+pub struct FluidParams {
+    /// Body force per unit mass [m/s^2].
+    pub gravity: [f64; 3],
+    /// Speed of sound c0 [m/s] of the Tait equation of state.
+    pub sound_speed: f64,
+    /// delta of the density diffusion term (delta-SPH).
+    pub density_diffusion: f64,
 }
 
 impl Simulation {
@@ -149,6 +162,8 @@ pub struct Phase {
     pub heat_cond: f64,
     /// Whether the temperature of this phase evolves (always true for FLUID).
     pub evolve_temp: bool,
+    /// Dynamic viscosity [Pa s] (FLUID only; 0 for walls).
+    pub dyn_visc: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -139,6 +139,58 @@ pub(super) fn validate(raw: CaseFile, src: &str, origin: &str, base_dir: &Path) 
         }
         None => 0.1,
     };
+    let fluid = if s.fluid_dynamics.unwrap_or(false) {
+        let gravity = match &s.gravity {
+            Some(g) => r.vector(g, "simulation.gravity", dimension)?,
+            None => [0.0; 3],
+        };
+        let sound_speed = match (&s.sound_speed, &s.ref_velocity) {
+            (Some(c), _) => r.positive(c, "simulation.sound_speed", "m/s")?,
+            (None, Some(v)) => 10.0 * r.positive(v, "simulation.ref_velocity", "m/s")?,
+            (None, None) => {
+                return Err(r.at(
+                    None,
+                    "simulation.sound_speed",
+                    "missing: fluid_dynamics = true needs sound_speed [m/s] or ref_velocity [m/s] (the largest expected speed; c0 = 10 ref_velocity)",
+                ))
+            }
+        };
+        let density_diffusion = match &s.density_diffusion {
+            Some(d) => {
+                let v = *d.get_ref();
+                if !(0.0..=1.0).contains(&v) {
+                    return Err(r.at(
+                        span(d),
+                        "simulation.density_diffusion",
+                        format!("{v} is outside 0 ..= 1 (delta-SPH uses about 0.1)"),
+                    ));
+                }
+                v
+            }
+            None => 0.1,
+        };
+        Some(super::FluidParams {
+            gravity,
+            sound_speed,
+            density_diffusion,
+        })
+    } else {
+        for (key, present) in [
+            ("simulation.gravity", s.gravity.as_ref().map(|g| g.span())),
+            ("simulation.sound_speed", s.sound_speed.as_ref().map(|g| g.span())),
+            ("simulation.ref_velocity", s.ref_velocity.as_ref().map(|g| g.span())),
+            ("simulation.density_diffusion", s.density_diffusion.as_ref().map(|g| g.span())),
+        ] {
+            if present.is_some() {
+                return Err(r.at(
+                    present,
+                    key,
+                    "is set but simulation.fluid_dynamics is false: the fluid is at rest (set fluid_dynamics = true)",
+                ));
+            }
+        }
+        None
+    };
     let simulation = Simulation {
         dimension,
         dx,
@@ -150,6 +202,7 @@ pub(super) fn validate(raw: CaseFile, src: &str, origin: &str, base_dir: &Path) 
         dt_factor,
         eta_factor,
         laplacian_correction: s.laplacian_correction.unwrap_or(true),
+        fluid,
     };
 
     let output = validate_output(&r, raw.output.as_ref(), &simulation)?;
@@ -197,7 +250,29 @@ pub(super) fn validate(raw: CaseFile, src: &str, origin: &str, base_dir: &Path) 
                 format!("{temp_0} K is not allowed: expected an absolute temperature > 0 K"),
             ));
         }
+        let dyn_visc = match (&p.dyn_visc, p.kind) {
+            (Some(v), PhaseKind::Fluid) => {
+                let mu = *v.get_ref();
+                if !(mu.is_finite() && mu >= 0.0) {
+                    return Err(r.at(
+                        span(v),
+                        key("dyn_visc"),
+                        format!("{mu} is not allowed: expected a dynamic viscosity >= 0 Pa s"),
+                    ));
+                }
+                mu
+            }
+            (Some(v), _) => {
+                return Err(r.at(
+                    span(v),
+                    key("dyn_visc"),
+                    format!("is set on wall phase {name:?}: dyn_visc applies to FLUID phases"),
+                ))
+            }
+            (None, _) => 0.0,
+        };
         phases.push(Phase {
+            dyn_visc,
             name: name.clone(),
             kind: p.kind,
             rho_0: r.positive(&p.rho_0, &key("rho_0"), "kg/m^3")?,

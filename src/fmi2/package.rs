@@ -15,7 +15,7 @@ pub enum PackageError {
     Case(#[from] CaseError),
     #[error("{0}: the FMU's variables are all thermal, so the case needs energy_transport = true")]
     NoEnergyTransport(String),
-    #[error("the FMU binary {0} does not exist: build the library first (cargo build --release)")]
+    #[error("the FMU binary ({0}) does not exist: build the library first (cargo build --release) or pass --binary")]
     NoBinary(PathBuf),
     #[error("cannot write {path}: {source}")]
     Io {
@@ -41,9 +41,10 @@ pub fn default_binary() -> Option<PathBuf> {
         .find(|p| p.is_file())
 }
 
-/// Packages `case_path` with `binary` into `out`. Validates everything first and writes the
-/// archive under a temporary name, so a failure never leaves a half-written FMU.
-pub fn write_fmu(case_path: &Path, binary: &Path, out: &Path) -> Result<(), PackageError> {
+/// Packages `case_path` with `binary` (default: [`default_binary`]) into `out`. Validates the
+/// case before looking for the binary and writes the archive under a temporary name, so a
+/// failure never leaves a half-written FMU.
+pub fn write_fmu(case_path: &Path, binary: Option<&Path>, out: &Path) -> Result<(), PackageError> {
     let io = |path: &Path| {
         let path = path.to_path_buf();
         move |source| PackageError::Io { path, source }
@@ -57,9 +58,16 @@ pub fn write_fmu(case_path: &Path, binary: &Path, out: &Path) -> Result<(), Pack
     // Particles must generate: an FMU whose case cannot run is refused here, not at
     // fmi2Instantiate on a user's machine.
     crate::geometry::generate(&case)?;
+    let binary = match binary {
+        Some(b) => b.to_path_buf(),
+        None => default_binary().ok_or_else(|| {
+            PackageError::NoBinary(PathBuf::from(format!("lib{MODEL_IDENTIFIER}.so next to this executable")))
+        })?,
+    };
     if !binary.is_file() {
-        return Err(PackageError::NoBinary(binary.to_path_buf()));
+        return Err(PackageError::NoBinary(binary));
     }
+    let binary = binary.as_path();
     let text = std::fs::read_to_string(case_path).map_err(io(case_path))?;
     let name = case_path
         .file_stem()

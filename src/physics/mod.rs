@@ -2,3 +2,4 @@
 //! its terms (pressure, viscosity, walls) beside it.
 
 pub mod energy;
+pub mod fluid;

@@ -1,0 +1,259 @@
+//! Weakly-compressible SPH (physics.md §4): Tait equation of state, continuity with density
+//! diffusion, symmetric pressure gradient, Morris laminar viscosity, body force, and
+//! dummy-particle walls with pressure extrapolated from the fluid and no-slip by mirroring
+//! the fluid velocity (Adami, Hu & Adams 2012).
+//!
+//! Particle volumes are `V_j = m_j / rho_j` for fluid particles; wall particles keep their
+//! lattice volume (their `rho` and `mass` are the wall material's, used by the energy
+//! equation), and take a hydrodynamic pressure and density from the fluid around them.
+
+use rayon::prelude::*;
+
+use crate::case::{Case, PhaseKind};
+use crate::kernel::Kernel;
+use crate::neighbours::CellList;
+use crate::particles::Particles;
+
+const GAMMA: f64 = 7.0;
+
+/// Hydrodynamic state of wall particles, recomputed before each force evaluation.
+#[derive(Debug, Clone, Default)]
+pub struct WallState {
+    /// Extrapolated pressure [Pa] (walls) or the EOS pressure (fluid).
+    pub pressure: Vec<f64>,
+    /// Hydrodynamic density [kg/m^3]: the EOS inverse of the wall pressure; fluid: rho.
+    pub density: Vec<f64>,
+    /// Velocity seen by the fluid's viscous term: mirrored for no-slip (walls), own (fluid).
+    pub velocity: Vec<[f64; 3]>,
+}
+
+/// Rates of change from the fluid terms.
+#[derive(Debug, Clone, Default)]
+pub struct FluidRates {
+    pub accel: Vec<[f64; 3]>,
+    pub drho: Vec<f64>,
+}
+
+impl FluidRates {
+    pub fn resize(&mut self, n: usize) {
+        self.accel.resize(n, [0.0; 3]);
+        self.drho.resize(n, 0.0);
+    }
+}
+
+#[derive(Debug, Clone)]
+pub struct Fluid {
+    pub c0: f64,
+    delta: f64,
+    pub gravity: [f64; 3],
+    eta2: f64,
+    h: f64,
+    /// Per phase: reference density, Tait B, viscosity, whether it is a fluid.
+    rho0: Vec<f64>,
+    b: Vec<f64>,
+    mu: Vec<f64>,
+    is_fluid: Vec<bool>,
+    /// The fluid phase whose equation of state the walls use.
+    wall_fluid: usize,
+}
+
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+impl Fluid {
+    /// `None` when the case keeps the fluid at rest.
+    pub fn new(case: &Case) -> Option<Self> {
+        let params = case.simulation.fluid.as_ref()?;
+        let h = case.simulation.h();
+        let c0 = params.sound_speed;
+        let rho0: Vec<f64> = case.phases.iter().map(|p| p.rho_0).collect();
+        let is_fluid: Vec<bool> = case.phases.iter().map(|p| p.kind == PhaseKind::Fluid).collect();
+        let wall_fluid = is_fluid.iter().position(|&f| f).unwrap_or(0);
+        Some(Fluid {
+            c0,
+            delta: params.density_diffusion,
+            gravity: params.gravity,
+            eta2: (case.simulation.eta_factor * h).powi(2),
+            h,
+            b: rho0.iter().map(|r| c0 * c0 * r / GAMMA).collect(),
+            mu: case.phases.iter().map(|p| p.dyn_visc).collect(),
+            rho0,
+            is_fluid,
+            wall_fluid,
+        })
+    }
+
+    /// Tait: `p = B ((rho/rho_0)^7 - 1)`.
+    pub fn pressure(&self, phase: usize, rho: f64) -> f64 {
+        self.b[phase] * ((rho / self.rho0[phase]).powi(7) - 1.0)
+    }
+
+    fn density_of(&self, phase: usize, p: f64) -> f64 {
+        self.rho0[phase] * (p / self.b[phase] + 1.0).max(1e-6).powf(1.0 / GAMMA)
+    }
+
+    pub fn is_fluid(&self, phase: u16) -> bool {
+        self.is_fluid[phase as usize]
+    }
+
+    /// Largest stable step from the acoustic, viscous and body-force bounds (physics.md §4).
+    pub fn time_step(&self, parts: &Particles, rates: &FluidRates) -> f64 {
+        let n = parts.len();
+        let (vmax, amax) = (0..n)
+            .into_par_iter()
+            .filter(|&i| self.is_fluid(parts.phase[i]))
+            .map(|i| {
+                let v = parts.velocity(i);
+                let a = rates.accel[i];
+                (dot(v, v).sqrt(), dot(a, a).sqrt())
+            })
+            .reduce(|| (0.0, 0.0), |x, y| (x.0.max(y.0), x.1.max(y.1)));
+        let mut dt = 0.25 * self.h / (self.c0 + vmax);
+        for (p, &mu) in self.mu.iter().enumerate() {
+            if self.is_fluid[p] && mu > 0.0 {
+                dt = dt.min(0.125 * self.rho0[p] * self.h * self.h / mu);
+            }
+        }
+        let a = amax.max(dot(self.gravity, self.gravity).sqrt());
+        if a > 0.0 {
+            dt = dt.min(0.25 * (self.h / a).sqrt());
+        }
+        dt
+    }
+
+    /// Fluid pressures from the equation of state; wall pressures extrapolated from the fluid
+    /// and wall velocities mirrored for no-slip.
+    pub fn wall_state(
+        &self,
+        parts: &Particles,
+        cells: &CellList,
+        kernel: &dyn Kernel,
+        out: &mut WallState,
+    ) {
+        let n = parts.len();
+        out.pressure.resize(n, 0.0);
+        out.density.resize(n, 0.0);
+        out.velocity.resize(n, [0.0; 3]);
+        out.pressure
+            .par_iter_mut()
+            .zip(out.density.par_iter_mut())
+            .enumerate()
+            .filter(|(i, _)| self.is_fluid(parts.phase[*i]))
+            .for_each(|(i, (p, d))| {
+                *p = self.pressure(parts.phase[i] as usize, parts.rho[i]);
+                *d = parts.rho[i];
+            });
+        let fluid_p = out.pressure.clone();
+        out.pressure
+            .par_iter_mut()
+            .zip(out.density.par_iter_mut())
+            .zip(out.velocity.par_iter_mut())
+            .enumerate()
+            .for_each(|(i, ((p, d), v))| {
+                let own = parts.velocity(i);
+                if self.is_fluid(parts.phase[i]) {
+                    *v = own;
+                    return;
+                }
+                let (mut sw, mut sp, mut srho, mut sv) = (0.0, 0.0, [0.0; 3], [0.0; 3]);
+                cells.for_each_neighbour(parts, i, |j, r, r2| {
+                    if !self.is_fluid(parts.phase[j]) {
+                        return;
+                    }
+                    let w = kernel.w(r2.sqrt());
+                    sw += w;
+                    sp += fluid_p[j] * w;
+                    for a in 0..3 {
+                        srho[a] += parts.rho[j] * r[a] * w;
+                        sv[a] += parts.velocity(j)[a] * w;
+                    }
+                });
+                if sw > 0.0 {
+                    // Fixed walls do not accelerate: (g - a_w) = g.
+                    *p = (sp + dot(self.gravity, srho)) / sw;
+                    *d = self.density_of(self.wall_fluid, *p);
+                    for a in 0..3 {
+                        v[a] = 2.0 * own[a] - sv[a] / sw;
+                    }
+                } else {
+                    *p = 0.0;
+                    *d = self.rho0[self.wall_fluid];
+                    *v = own;
+                }
+            });
+    }
+
+    /// Acceleration and density rate of every fluid particle (zero for walls).
+    pub fn rates(
+        &self,
+        parts: &Particles,
+        cells: &CellList,
+        kernel: &dyn Kernel,
+        wall: &WallState,
+        out: &mut FluidRates,
+    ) {
+        out.resize(parts.len());
+        let dh = self.delta * self.h * self.c0;
+        out.accel
+            .par_iter_mut()
+            .zip(out.drho.par_iter_mut())
+            .enumerate()
+            .for_each(|(i, (acc, drho))| {
+                let pi_phase = parts.phase[i] as usize;
+                if !self.is_fluid[pi_phase] {
+                    *acc = [0.0; 3];
+                    *drho = 0.0;
+                    return;
+                }
+                let rho_i = parts.rho[i];
+                let p_i = wall.pressure[i];
+                let v_i = parts.velocity(i);
+                let mu_i = self.mu[pi_phase];
+                let b = self.b[pi_phase];
+                let rho0 = self.rho0[pi_phase];
+                let mut a = [0.0; 3];
+                let mut d = 0.0;
+                cells.for_each_neighbour(parts, i, |j, r, r2| {
+                    let dist = r2.sqrt();
+                    let dwdr = kernel.dw_dr(dist);
+                    if dist == 0.0 || dwdr == 0.0 {
+                        return;
+                    }
+                    // grad_i W_ij = dW/dr * r_ij / |r_ij|
+                    let g = dwdr / dist;
+                    let grad = [g * r[0], g * r[1], g * r[2]];
+                    let j_fluid = self.is_fluid(parts.phase[j]);
+                    let vol_j = parts.volume(j);
+                    let p_j = wall.pressure[j];
+                    let v_j = parts.velocity(j);
+                    // Continuity: rho_i sum V_j (v_i - v_j) . grad W (walls with their own velocity).
+                    let vij = [v_i[0] - v_j[0], v_i[1] - v_j[1], v_i[2] - v_j[2]];
+                    d += rho_i * vol_j * dot(vij, grad);
+                    if j_fluid {
+                        // Density diffusion (delta-SPH) minus its hydrostatic part, so a
+                        // column at rest under gravity stays at rest.
+                        let r_ji = [-r[0], -r[1], -r[2]];
+                        let hydro = rho0 * ((1.0 + rho0 * dot(self.gravity, r_ji) / b).max(1e-6).powf(1.0 / GAMMA) - 1.0);
+                        let psi = 2.0 * ((parts.rho[j] - rho_i) - hydro) / r2;
+                        d += dh * vol_j * psi * dot(r_ji, grad);
+                    }
+                    // Symmetric pressure gradient.
+                    let pterm = -vol_j * (p_i + p_j) / rho_i;
+                    // Morris viscosity; walls take the fluid's viscosity and mirrored velocity.
+                    let mu_j = if j_fluid { self.mu[parts.phase[j] as usize] } else { mu_i };
+                    let vt = wall.velocity[j];
+                    let vij_visc = [v_i[0] - vt[0], v_i[1] - vt[1], v_i[2] - vt[2]];
+                    let visc = vol_j * (mu_i + mu_j) * dwdr * dist / (rho_i * (r2 + self.eta2));
+                    for k in 0..3 {
+                        a[k] += pterm * grad[k] + visc * vij_visc[k];
+                    }
+                });
+                for k in 0..3 {
+                    a[k] += self.gravity[k];
+                }
+                *acc = a;
+                *drho = d;
+            });
+    }
+}

@@ -1,0 +1,62 @@
+//! Weakly-compressible fluid dynamics (physics.md §4, §5): hydrostatic tank, Poiseuille flow.
+
+use std::path::Path;
+
+use sph_thermal::{Case, Solver};
+
+fn solver(src: &str) -> Solver {
+    let case = Case::from_toml(src, "<fluid>", Path::new(".")).unwrap_or_else(|e| panic!("{e}"));
+    Solver::new(case).unwrap_or_else(|e| panic!("{e}"))
+}
+
+#[test]
+fn hydrostatic_tank_settles_to_rho_g_h() {
+    let (dx, h_water, width, g) = (0.01, 0.2, 0.2, 9.81);
+    let wall = 4.0 * dx;
+    let c0 = 10.0 * (2.0 * g * h_water as f64).sqrt();
+    let src = format!(
+        "[simulation]\ndimension = 2\ndx = {dx}\nend_time = 1.0\nenergy_transport = false\n\
+         fluid_dynamics = true\ngravity = [0.0, {ng}]\nsound_speed = {c0}\n\
+         [domain]\nlo = [{lo}, {lo}]\nhi = [{xhi}, {yhi}]\n\
+         [[phase]]\nname = \"water\"\ntype = \"FLUID\"\nrho_0 = 1000.0\ntemp_0 = 300.0\nheat_cap = 4180.0\nheat_cond = 0.6\ndyn_visc = 0.5\n\
+         [[phase]]\nname = \"tank\"\ntype = \"WALL\"\nrho_0 = 7850.0\ntemp_0 = 300.0\nheat_cap = 470.0\nheat_cond = 45.0\n\
+         [[region]]\nphase = \"water\"\nshape = \"box\"\nlo = [0.0, 0.0]\nhi = [{width}, {h_water}]\n\
+         [[region]]\nphase = \"tank\"\nshape = \"box\"\nlo = [{lo}, {lo}]\nhi = [{xhi}, {yhi}]\nshell = 4\n",
+        ng = -g,
+        lo = -wall,
+        xhi = width + wall,
+        yhi = h_water + 2.0 * wall,
+    );
+    let mut s = solver(&src);
+    // About 9 periods of the column's slowest acoustic mode (4 H / c0 = 0.04 s) and two
+    // viscous times H^2 / nu = 0.08 s: settled.
+    let steps = s.advance_to(1.0).unwrap();
+    let p = s.particles();
+    let water = s.case().phase_index("water").unwrap() as u16;
+    let (mut sum, mut n) = (0.0, 0);
+    for i in (0..p.len()).filter(|&i| p.phase[i] == water) {
+        assert!(
+            p.x[i] > 0.0 && p.x[i] < width && p.y[i] > 0.0,
+            "particle {} crossed a wall: ({}, {})",
+            p.id[i],
+            p.x[i],
+            p.y[i]
+        );
+        if p.y[i] < 1.5 * dx {
+            sum += p.pressure[i];
+            n += 1;
+        }
+    }
+    let bottom = sum / n as f64;
+    let exact = 1000.0 * g * (h_water - 0.5 * dx);
+    println!("hydrostatic: {steps} steps, bottom-row pressure {bottom:.2} Pa, rho g (H - dx/2) = {exact:.2} Pa, error {:+.2}%", 100.0 * (bottom / exact - 1.0));
+    // The issue's bar: 3 %.
+    assert!((bottom / exact - 1.0).abs() < 0.03);
+    // And the column is at rest.
+    let vmax = (0..p.len())
+        .filter(|&i| p.phase[i] == water)
+        .map(|i| p.vx[i].hypot(p.vy[i]))
+        .fold(0.0, f64::max);
+    println!("largest speed {vmax:.4} m/s (free-fall speed over H: {:.3})", (2.0 * g * h_water).sqrt());
+    assert!(vmax < 0.02 * (2.0 * g * h_water).sqrt());
+}
