@@ -143,6 +143,9 @@ impl Solver {
             fluid_rates: FluidRates::default(),
             case,
         };
+        if let Some(f) = &s.fluid {
+            f.hydrostatic_init(&mut s.parts, s.case.simulation.dx);
+        }
         s.setup();
         s.fluid_forces();
         s
@@ -151,7 +154,12 @@ impl Solver {
     /// Wall states and fluid rates at the current positions (no-op at rest).
     fn fluid_forces(&mut self) {
         if let Some(fluid) = &self.fluid {
-            fluid.wall_state(&self.parts, &self.cells, self.kernel.as_ref(), &mut self.wall_state);
+            fluid.wall_state(
+                &self.parts,
+                &self.cells,
+                self.kernel.as_ref(),
+                &mut self.wall_state,
+            );
             fluid.rates(
                 &self.parts,
                 &self.cells,
@@ -159,7 +167,9 @@ impl Solver {
                 &self.wall_state,
                 &mut self.fluid_rates,
             );
-            self.parts.pressure.copy_from_slice(&self.wall_state.pressure);
+            self.parts
+                .pressure
+                .copy_from_slice(&self.wall_state.pressure);
         }
     }
 
@@ -207,7 +217,10 @@ impl Solver {
             p.x[i] += dt * p.vx[i];
             p.y[i] += dt * p.vy[i];
             p.z[i] += dt * p.vz[i];
-            for (a, x) in [&mut p.x[i], &mut p.y[i], &mut p.z[i]].into_iter().enumerate() {
+            for (a, x) in [&mut p.x[i], &mut p.y[i], &mut p.z[i]]
+                .into_iter()
+                .enumerate()
+            {
                 if dom.periodic[a] {
                     *x = dom.lo[a] + (*x - dom.lo[a]).rem_euclid(dom.length(a));
                 }
@@ -378,6 +391,9 @@ impl Solver {
     }
 
     fn heat_flow_of(&self, s: &WallSurface) -> f64 {
+        if !self.case.simulation.energy_transport {
+            return 0.0;
+        }
         // Q_w = sum_{j in w} sum_{i not in w} a_ij (T_j - T_i) = -sum_{j in w} cross_j.
         -s.interface
             .iter()

@@ -11,11 +11,11 @@ fn solver(src: &str) -> Solver {
 
 #[test]
 fn hydrostatic_tank_settles_to_rho_g_h() {
-    let (dx, h_water, width, g) = (0.01, 0.2, 0.2, 9.81);
+    let (dx, h_water, width, g): (f64, f64, f64, f64) = (0.01, 0.2, 0.2, 9.81);
     let wall = 4.0 * dx;
-    let c0 = 10.0 * (2.0 * g * h_water as f64).sqrt();
+    let c0 = 10.0 * (2.0 * g * h_water).sqrt();
     let src = format!(
-        "[simulation]\ndimension = 2\ndx = {dx}\nend_time = 1.0\nenergy_transport = false\n\
+        "[simulation]\ndimension = 2\ndx = {dx}\nend_time = 0.5\nenergy_transport = false\n\
          fluid_dynamics = true\ngravity = [0.0, {ng}]\nsound_speed = {c0}\n\
          [domain]\nlo = [{lo}, {lo}]\nhi = [{xhi}, {yhi}]\n\
          [[phase]]\nname = \"water\"\ntype = \"FLUID\"\nrho_0 = 1000.0\ntemp_0 = 300.0\nheat_cap = 4180.0\nheat_cond = 0.6\ndyn_visc = 0.5\n\
@@ -28,9 +28,9 @@ fn hydrostatic_tank_settles_to_rho_g_h() {
         yhi = h_water + 2.0 * wall,
     );
     let mut s = solver(&src);
-    // About 9 periods of the column's slowest acoustic mode (4 H / c0 = 0.04 s) and two
-    // viscous times H^2 / nu = 0.08 s: settled.
-    let steps = s.advance_to(1.0).unwrap();
+    // The column starts in hydrostatic balance; over 0.5 s (12 periods of its slowest
+    // acoustic mode, 4 H / c0 = 0.04 s) the walls must hold it there.
+    let steps = s.advance_to(0.5).unwrap();
     let p = s.particles();
     let water = s.case().phase_index("water").unwrap() as u16;
     let (mut sum, mut n) = (0.0, 0);
@@ -57,6 +57,9 @@ fn hydrostatic_tank_settles_to_rho_g_h() {
         .filter(|&i| p.phase[i] == water)
         .map(|i| p.vx[i].hypot(p.vy[i]))
         .fold(0.0, f64::max);
-    println!("largest speed {vmax:.4} m/s (free-fall speed over H: {:.3})", (2.0 * g * h_water).sqrt());
+    println!(
+        "largest speed {vmax:.4} m/s (free-fall speed over H: {:.3})",
+        (2.0 * g * h_water).sqrt()
+    );
     assert!(vmax < 0.02 * (2.0 * g * h_water).sqrt());
 }

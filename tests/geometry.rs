@@ -100,7 +100,11 @@ fn later_regions_win_where_they_overlap() {
 fn csv_particles_are_read_with_phase_and_temperature() {
     let dir = tempfile::tempdir().unwrap();
     let csv = dir.path().join("p.csv");
-    std::fs::write(&csv, "x,y,phase,temp\n0.1,0.1,a,310\n0.12,0.1,w,355.5\n0.3,0.3,a,301\n").unwrap();
+    std::fs::write(
+        &csv,
+        "x,y,phase,temp\n0.1,0.1,a,310\n0.12,0.1,w,355.5\n0.3,0.3,a,301\n",
+    )
+    .unwrap();
     let body = format!(
         "[[region]]\nshape = \"csv\"\nfile = \"{}\"\n",
         csv.display()
@@ -112,13 +116,22 @@ fn csv_particles_are_read_with_phase_and_temperature() {
     assert_eq!((p.x[2], p.y[2], p.temp[2]), (0.3, 0.3, 301.0));
 
     std::fs::write(&csv, "x,y,phase\n0.1,0.1,a\n0.2,nan,a\n").unwrap();
-    let err = geometry::generate(&case(&body, 2, 1.0)).unwrap_err().to_string();
+    let err = geometry::generate(&case(&body, 2, 1.0))
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("line 3") && err.contains("column y"), "{err}");
     std::fs::write(&csv, "x,y,phase\n0.1,0.1,oil\n").unwrap();
-    let err = geometry::generate(&case(&body, 2, 1.0)).unwrap_err().to_string();
-    assert!(err.contains("\"oil\"") && err.contains("region[0].file"), "{err}");
+    let err = geometry::generate(&case(&body, 2, 1.0))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("\"oil\"") && err.contains("region[0].file"),
+        "{err}"
+    );
     std::fs::write(&csv, "x,y,phase\n2.0,0.1,a\n").unwrap();
-    let err = geometry::generate(&case(&body, 2, 1.0)).unwrap_err().to_string();
+    let err = geometry::generate(&case(&body, 2, 1.0))
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("outside the domain"), "{err}");
 }
 
@@ -139,5 +152,8 @@ fn initial_temperature_expressions_are_evaluated_per_particle() {
         0.1,
     );
     let err = geometry::generate(&c).unwrap_err().to_string();
-    assert!(err.contains("region[0].temp_init") && err.contains("> 0 K"), "{err}");
+    assert!(
+        err.contains("region[0].temp_init") && err.contains("> 0 K"),
+        "{err}"
+    );
 }

@@ -177,9 +177,18 @@ pub(super) fn validate(raw: CaseFile, src: &str, origin: &str, base_dir: &Path) 
     } else {
         for (key, present) in [
             ("simulation.gravity", s.gravity.as_ref().map(|g| g.span())),
-            ("simulation.sound_speed", s.sound_speed.as_ref().map(|g| g.span())),
-            ("simulation.ref_velocity", s.ref_velocity.as_ref().map(|g| g.span())),
-            ("simulation.density_diffusion", s.density_diffusion.as_ref().map(|g| g.span())),
+            (
+                "simulation.sound_speed",
+                s.sound_speed.as_ref().map(|g| g.span()),
+            ),
+            (
+                "simulation.ref_velocity",
+                s.ref_velocity.as_ref().map(|g| g.span()),
+            ),
+            (
+                "simulation.density_diffusion",
+                s.density_diffusion.as_ref().map(|g| g.span()),
+            ),
         ] {
             if present.is_some() {
                 return Err(r.at(

@@ -61,7 +61,9 @@ pub fn write_fmu(case_path: &Path, binary: Option<&Path>, out: &Path) -> Result<
     let binary = match binary {
         Some(b) => b.to_path_buf(),
         None => default_binary().ok_or_else(|| {
-            PackageError::NoBinary(PathBuf::from(format!("lib{MODEL_IDENTIFIER}.so next to this executable")))
+            PackageError::NoBinary(PathBuf::from(format!(
+                "lib{MODEL_IDENTIFIER}.so next to this executable"
+            )))
         })?,
     };
     if !binary.is_file() {

@@ -68,7 +68,11 @@ impl Fluid {
         let h = case.simulation.h();
         let c0 = params.sound_speed;
         let rho0: Vec<f64> = case.phases.iter().map(|p| p.rho_0).collect();
-        let is_fluid: Vec<bool> = case.phases.iter().map(|p| p.kind == PhaseKind::Fluid).collect();
+        let is_fluid: Vec<bool> = case
+            .phases
+            .iter()
+            .map(|p| p.kind == PhaseKind::Fluid)
+            .collect();
         let wall_fluid = is_fluid.iter().position(|&f| f).unwrap_or(0);
         Some(Fluid {
             c0,
@@ -82,6 +86,40 @@ impl Fluid {
             is_fluid,
             wall_fluid,
         })
+    }
+
+    /// Starts each fluid phase in hydrostatic balance: density from the depth below the
+    /// phase's highest particle (plus half a spacing, where its free surface sits), along g.
+    pub fn hydrostatic_init(&self, parts: &mut Particles, dx: f64) {
+        let g = dot(self.gravity, self.gravity).sqrt();
+        if g == 0.0 {
+            return;
+        }
+        let up = [
+            -self.gravity[0] / g,
+            -self.gravity[1] / g,
+            -self.gravity[2] / g,
+        ];
+        for phase in (0..self.is_fluid.len()).filter(|&p| self.is_fluid[p]) {
+            let height = |i: usize| dot(parts.position(i), up);
+            let top = (0..parts.len())
+                .filter(|&i| parts.phase[i] as usize == phase)
+                .map(height)
+                .fold(f64::NEG_INFINITY, f64::max);
+            if !top.is_finite() {
+                continue;
+            }
+            let surface = top + 0.5 * dx;
+            for i in 0..parts.len() {
+                if parts.phase[i] as usize != phase {
+                    continue;
+                }
+                let depth = surface - dot(parts.position(i), up);
+                let p = self.rho0[phase] * g * depth;
+                parts.rho[i] = self.density_of(phase, p);
+                parts.mass[i] = parts.rho[i] * dx.powi(parts.dimension as i32);
+            }
+        }
     }
 
     /// Tait: `p = B ((rho/rho_0)^7 - 1)`.
@@ -109,7 +147,10 @@ impl Fluid {
                 (dot(v, v).sqrt(), dot(a, a).sqrt())
             })
             .reduce(|| (0.0, 0.0), |x, y| (x.0.max(y.0), x.1.max(y.1)));
-        let mut dt = 0.25 * self.h / (self.c0 + vmax);
+        // physics.md bounds the acoustic step by 0.25 h / (c0 + |v|). With kick-drift-kick at
+        // h = 1.5 dx that factor grew a free-surface instability in the hydrostatic tank;
+        // 0.1 and 0.125 were stable, so half the bound is used.
+        let mut dt = 0.125 * self.h / (self.c0 + vmax);
         for (p, &mu) in self.mu.iter().enumerate() {
             if self.is_fluid[p] && mu > 0.0 {
                 dt = dt.min(0.125 * self.rho0[p] * self.h * self.h / mu);
@@ -234,14 +275,22 @@ impl Fluid {
                         // Density diffusion (delta-SPH) minus its hydrostatic part, so a
                         // column at rest under gravity stays at rest.
                         let r_ji = [-r[0], -r[1], -r[2]];
-                        let hydro = rho0 * ((1.0 + rho0 * dot(self.gravity, r_ji) / b).max(1e-6).powf(1.0 / GAMMA) - 1.0);
+                        let hydro = rho0
+                            * ((1.0 + rho0 * dot(self.gravity, r_ji) / b)
+                                .max(1e-6)
+                                .powf(1.0 / GAMMA)
+                                - 1.0);
                         let psi = 2.0 * ((parts.rho[j] - rho_i) - hydro) / r2;
                         d += dh * vol_j * psi * dot(r_ji, grad);
                     }
                     // Symmetric pressure gradient.
                     let pterm = -vol_j * (p_i + p_j) / rho_i;
                     // Morris viscosity; walls take the fluid's viscosity and mirrored velocity.
-                    let mu_j = if j_fluid { self.mu[parts.phase[j] as usize] } else { mu_i };
+                    let mu_j = if j_fluid {
+                        self.mu[parts.phase[j] as usize]
+                    } else {
+                        mu_i
+                    };
                     let vt = wall.velocity[j];
                     let vij_visc = [v_i[0] - vt[0], v_i[1] - vt[1], v_i[2] - vt[2]];
                     let visc = vol_j * (mu_i + mu_j) * dwdr * dist / (rho_i * (r2 + self.eta2));
@@ -249,8 +298,8 @@ impl Fluid {
                         a[k] += pterm * grad[k] + visc * vij_visc[k];
                     }
                 });
-                for k in 0..3 {
-                    a[k] += self.gravity[k];
+                for (ak, gk) in a.iter_mut().zip(self.gravity) {
+                    *ak += gk;
                 }
                 *acc = a;
                 *drho = d;
