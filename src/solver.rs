@@ -144,9 +144,13 @@ impl Solver {
             case,
         };
         if let Some(f) = &s.fluid {
-            f.hydrostatic_init(&mut s.parts, s.case.simulation.dx);
+            f.hydrostatic_init(&mut s.parts, s.case.simulation.dx, s.case.domain.periodic);
         }
         s.setup();
+        let scale = s.scale;
+        if let Some(f) = &mut s.fluid {
+            f.laplacian_scale = scale;
+        }
         s.fluid_forces();
         s
     }

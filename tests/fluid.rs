@@ -63,3 +63,59 @@ fn hydrostatic_tank_settles_to_rho_g_h() {
     );
     assert!(vmax < 0.02 * (2.0 * g * h_water).sqrt());
 }
+
+/// Plates at y = 0 and y = H, x periodic, driven by a body force g along x:
+/// u(y) = g / (2 nu) y (H - y) (physics.md §5). Returns the relative L2 error of u(y).
+fn poiseuille_error(n_across: usize) -> f64 {
+    let (h, rho, mu): (f64, f64, f64) = (0.02, 1000.0, 1.0);
+    let dx = h / n_across as f64;
+    let nu = mu / rho;
+    let u_max = 0.01;
+    let g = 8.0 * nu * u_max / (h * h);
+    let wall = 4.0 * dx;
+    let lx = 8.0 * dx;
+    let src = format!(
+        "[simulation]\ndimension = 2\ndx = {dx}\nend_time = 0.5\nenergy_transport = false\n\
+         fluid_dynamics = true\ngravity = [{g}, 0.0]\nref_velocity = {u_max}\n\
+         [domain]\nlo = [0.0, {lo}]\nhi = [{lx}, {hi}]\nperiodic = [true, false]\n\
+         [[phase]]\nname = \"oil\"\ntype = \"FLUID\"\nrho_0 = {rho}\ntemp_0 = 300.0\nheat_cap = 2000.0\nheat_cond = 0.13\ndyn_visc = {mu}\n\
+         [[phase]]\nname = \"plates\"\ntype = \"WALL\"\nrho_0 = 7850.0\ntemp_0 = 300.0\nheat_cap = 470.0\nheat_cond = 45.0\n\
+         [[region]]\nphase = \"oil\"\nshape = \"box\"\nlo = [0.0, 0.0]\nhi = [{lx}, {h}]\n\
+         [[region]]\nphase = \"plates\"\nshape = \"box\"\nlo = [0.0, {lo}]\nhi = [{lx}, 0.0]\n\
+         [[region]]\nphase = \"plates\"\nshape = \"box\"\nlo = [0.0, {h}]\nhi = [{lx}, {hi}]\n",
+        lo = -wall,
+        hi = h + wall,
+    );
+    let mut s = solver(&src);
+    // 12 e-folding times H^2 / (pi^2 nu) of the slowest transient: steady to exp(-12).
+    let steps = s.advance_to(0.5).unwrap();
+    let p = s.particles();
+    let oil = s.case().phase_index("oil").unwrap() as u16;
+    let (mut num, mut den) = (0.0, 0.0);
+    for i in (0..p.len()).filter(|&i| p.phase[i] == oil) {
+        let exact = g / (2.0 * nu) * p.y[i] * (h - p.y[i]);
+        num += (p.vx[i] - exact).powi(2);
+        den += exact * exact;
+        assert!(
+            p.y[i] > 0.0 && p.y[i] < h,
+            "particle left the channel: y = {}",
+            p.y[i]
+        );
+    }
+    let l2 = (num / den).sqrt();
+    println!(
+        "poiseuille, {n_across} particles across: {steps} steps, relative L2 error of u(y) {:.3}%",
+        100.0 * l2
+    );
+    l2
+}
+
+#[test]
+fn poiseuille_flow_reaches_the_parabola() {
+    let coarse = poiseuille_error(20);
+    let fine = poiseuille_error(40);
+    // The issue's bar, 3 %, at 40 particles across; the error (the no-slip wall sits a
+    // fraction of a spacing off the particle interface) halves with the spacing.
+    assert!(fine < 0.03, "{fine}");
+    assert!(fine < 0.6 * coarse, "{coarse} -> {fine}");
+}

@@ -48,6 +48,9 @@ pub struct Fluid {
     pub gravity: [f64; 3],
     eta2: f64,
     h: f64,
+    /// The lattice correction of the second-derivative operator (see `energy::laplacian_scale`),
+    /// applied to the viscous term, which has the same form.
+    pub laplacian_scale: f64,
     /// Per phase: reference density, Tait B, viscosity, whether it is a fluid.
     rho0: Vec<f64>,
     b: Vec<f64>,
@@ -80,6 +83,7 @@ impl Fluid {
             gravity: params.gravity,
             eta2: (case.simulation.eta_factor * h).powi(2),
             h,
+            laplacian_scale: 1.0,
             b: rho0.iter().map(|r| c0 * c0 * r / GAMMA).collect(),
             mu: case.phases.iter().map(|p| p.dyn_visc).collect(),
             rho0,
@@ -89,17 +93,20 @@ impl Fluid {
     }
 
     /// Starts each fluid phase in hydrostatic balance: density from the depth below the
-    /// phase's highest particle (plus half a spacing, where its free surface sits), along g.
-    pub fn hydrostatic_init(&self, parts: &mut Particles, dx: f64) {
-        let g = dot(self.gravity, self.gravity).sqrt();
+    /// phase's highest particle (plus half a spacing, where its free surface sits), along the
+    /// part of g on non-periodic axes (along a periodic axis g drives a flow instead).
+    pub fn hydrostatic_init(&self, parts: &mut Particles, dx: f64, periodic: [bool; 3]) {
+        let mut gv = self.gravity;
+        for (a, g) in gv.iter_mut().enumerate() {
+            if periodic[a] {
+                *g = 0.0;
+            }
+        }
+        let g = dot(gv, gv).sqrt();
         if g == 0.0 {
             return;
         }
-        let up = [
-            -self.gravity[0] / g,
-            -self.gravity[1] / g,
-            -self.gravity[2] / g,
-        ];
+        let up = [-gv[0] / g, -gv[1] / g, -gv[2] / g];
         for phase in (0..self.is_fluid.len()).filter(|&p| self.is_fluid[p]) {
             let height = |i: usize| dot(parts.position(i), up);
             let top = (0..parts.len())
@@ -293,7 +300,8 @@ impl Fluid {
                     };
                     let vt = wall.velocity[j];
                     let vij_visc = [v_i[0] - vt[0], v_i[1] - vt[1], v_i[2] - vt[2]];
-                    let visc = vol_j * (mu_i + mu_j) * dwdr * dist / (rho_i * (r2 + self.eta2));
+                    let visc = self.laplacian_scale * vol_j * (mu_i + mu_j) * dwdr * dist
+                        / (rho_i * (r2 + self.eta2));
                     for k in 0..3 {
                         a[k] += pterm * grad[k] + visc * vij_visc[k];
                     }
