@@ -94,6 +94,11 @@ pub struct Kinematics {
     pub vy: Vec<f64>,
     pub vz: Vec<f64>,
     pub rho: Vec<f64>,
+    pub pressure: Vec<f64>,
+    /// The fluid rates of the last force evaluation, which the next step starts from (they
+    /// were computed with half-step velocities, so they cannot be recomputed from the rest).
+    pub accel: Vec<[f64; 3]>,
+    pub drho: Vec<f64>,
 }
 
 /// The evolving state of a solver: enough to continue bit for bit from where it was taken.
@@ -557,6 +562,9 @@ impl Solver {
                     vy: p.vy.clone(),
                     vz: p.vz.clone(),
                     rho: p.rho.clone(),
+                    pressure: p.pressure.clone(),
+                    accel: self.fluid_rates.accel.clone(),
+                    drho: self.fluid_rates.drho.clone(),
                 }
             }),
         }
@@ -601,14 +609,17 @@ impl Solver {
             p.vy.copy_from_slice(&k.vy);
             p.vz.copy_from_slice(&k.vz);
             p.rho.copy_from_slice(&k.rho);
+            p.pressure.copy_from_slice(&k.pressure);
         }
         self.time = s.time;
         self.steps = s.steps;
         self.parts.temp.copy_from_slice(&s.temp);
         self.wall_energy.copy_from_slice(&s.wall_energy);
-        if s.kinematics.is_some() {
+        if let Some(k) = &s.kinematics {
+            // The saved order is the cell order of the saved positions: re-sorting keeps it.
             self.rebuild_neighbours();
-            self.fluid_forces();
+            self.fluid_rates.accel.clone_from(&k.accel);
+            self.fluid_rates.drho.clone_from(&k.drho);
         }
         self.evaluate();
         Ok(())

@@ -119,3 +119,73 @@ fn poiseuille_flow_reaches_the_parabola() {
     assert!(fine < 0.03, "{fine}");
     assert!(fine < 0.6 * coarse, "{coarse} -> {fine}");
 }
+
+#[test]
+fn moving_case_restores_bit_for_bit_and_convects_heat() {
+    // A small heated channel: flow along periodic x, a hot bottom plate.
+    let (dx, h) = (0.002, 0.02);
+    let src = format!(
+        "[simulation]\ndimension = 2\ndx = {dx}\nend_time = 1.0\nenergy_transport = true\n\
+         fluid_dynamics = true\ngravity = [0.2, 0.0]\nref_velocity = 0.01\n\
+         [domain]\nlo = [0.0, -0.008]\nhi = [0.016, 0.028]\nperiodic = [true, false]\n\
+         [[phase]]\nname = \"oil\"\ntype = \"FLUID\"\nrho_0 = 1000.0\ntemp_0 = 300.0\nheat_cap = 2000.0\nheat_cond = 0.5\ndyn_visc = 1.0\n\
+         [[phase]]\nname = \"hot\"\ntype = \"WALL\"\nrho_0 = 7850.0\ntemp_0 = 350.0\nheat_cap = 470.0\nheat_cond = 45.0\n\
+         [[phase]]\nname = \"cold\"\ntype = \"WALL\"\nrho_0 = 7850.0\ntemp_0 = 300.0\nheat_cap = 470.0\nheat_cond = 45.0\n\
+         [[region]]\nphase = \"oil\"\nshape = \"box\"\nlo = [0.0, 0.0]\nhi = [0.016, {h}]\n\
+         [[region]]\nphase = \"hot\"\nshape = \"box\"\nlo = [0.0, -0.008]\nhi = [0.016, 0.0]\n\
+         [[region]]\nphase = \"cold\"\nshape = \"box\"\nlo = [0.0, {h}]\nhi = [0.016, 0.028]\n"
+    );
+    let mut s = solver(&src);
+    s.advance_to(0.05).unwrap();
+    let snap = s.snapshot();
+    s.advance_to(0.1).unwrap();
+    let first: Vec<(u32, u64, u64, u64)> = {
+        let p = s.particles();
+        (0..p.len())
+            .map(|i| {
+                (
+                    p.id[i],
+                    p.x[i].to_bits(),
+                    p.vx[i].to_bits(),
+                    p.temp[i].to_bits(),
+                )
+            })
+            .collect()
+    };
+    let m1 = s.monitors();
+    s.restore(&snap).unwrap();
+    s.advance_to(0.1).unwrap();
+    let again: Vec<(u32, u64, u64, u64)> = {
+        let p = s.particles();
+        (0..p.len())
+            .map(|i| {
+                (
+                    p.id[i],
+                    p.x[i].to_bits(),
+                    p.vx[i].to_bits(),
+                    p.temp[i].to_bits(),
+                )
+            })
+            .collect()
+    };
+    assert_eq!(first, again, "restored run differs");
+    assert_eq!(m1, s.monitors());
+    // Heat flows in from the hot plate while the fluid moves, and the energy budget closes:
+    // what the fixed walls gave is what the moving fluid stores.
+    let hot = m1.wall("hot").unwrap();
+    assert!(hot.energy > 0.0);
+    let p = s.particles();
+    assert!(
+        p.vx.iter().cloned().fold(0.0, f64::max) > 1e-4,
+        "the fluid moves"
+    );
+    let stored0 = {
+        let mut fresh = solver(&src);
+        fresh.advance_to(0.0).unwrap();
+        fresh.monitors().stored_energy
+    };
+    let gained = m1.stored_energy - stored0;
+    let walls = hot.energy + m1.wall("cold").unwrap().energy;
+    println!("moving channel: fluid gained {gained:.6} J, walls gave {walls:.6} J");
+    assert!((gained - walls).abs() < 1e-9 * walls.abs());
+}
