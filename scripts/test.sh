@@ -14,5 +14,5 @@ else
 fi
 
 echo "== Python tests (FMU from fmpy)"
-cargo build --release --quiet
+cargo build --quiet
 .venv/bin/python -m pytest tests/python -q

@@ -12,10 +12,12 @@ OUT = ROOT / "target" / "fmu"
 
 
 def build_fmu(case: pathlib.Path, out: pathlib.Path) -> pathlib.Path:
-    subprocess.run(["cargo", "build", "--release", "--quiet"], cwd=ROOT, check=True)
+    # The dev profile (dependencies optimised, the crate at opt-level 1) shares its build
+    # with the Rust tests, so CI does not compile everything a second time for release.
+    subprocess.run(["cargo", "build", "--quiet"], cwd=ROOT, check=True)
     out.parent.mkdir(parents=True, exist_ok=True)
     subprocess.run(
-        [str(ROOT / "target" / "release" / "sph-thermal"), "fmu", str(case), "-o", str(out)],
+        [str(ROOT / "target" / "debug" / "sph-thermal"), "fmu", str(case), "-o", str(out)],
         cwd=ROOT,
         check=True,
         capture_output=True,
