@@ -36,6 +36,18 @@ pub enum SolverError {
     BadHeatSource { name: String, value: f64 },
     #[error("state has {particles} particles, this case has {expected}")]
     SnapshotMismatch { particles: usize, expected: usize },
+    /// The simulation went unstable; it stops before writing nonsense.
+    #[error("unstable at t = {time} s: particle {id} (phase {phase:?}) at ({x:.6e}, {y:.6e}, {z:.6e}) has {what}; {count} particle(s) affected. Reduce dt_factor, raise sound_speed or refine dx")]
+    Unstable {
+        time: f64,
+        id: u32,
+        phase: String,
+        x: f64,
+        y: f64,
+        z: f64,
+        what: String,
+        count: usize,
+    },
     #[error("target time {target} s is before the current time {now} s")]
     TimeBackwards { target: f64, now: f64 },
 }
@@ -436,6 +448,61 @@ impl Solver {
         self.steps += 1;
     }
 
+    /// Checks every particle for non-finite values and runaway temperature or density.
+    pub fn check_health(&self) -> Result<(), SolverError> {
+        let p = &self.parts;
+        let moving = self.fluid.as_ref();
+        let problem = |i: usize| -> Option<String> {
+            let t = p.temp[i];
+            if !t.is_finite() || t <= 0.0 {
+                return Some(format!("temperature {t} K"));
+            }
+            let pos = p.position(i);
+            if pos.iter().any(|x| !x.is_finite()) {
+                return Some("a non-finite position".into());
+            }
+            if let Some(f) = moving {
+                if f.is_fluid(p.phase[i]) {
+                    let v = p.velocity(i);
+                    if v.iter().any(|x| !x.is_finite()) {
+                        return Some("a non-finite velocity".into());
+                    }
+                    // A weakly-compressible fluid compressed or expanded by a fifth is broken.
+                    let ratio = p.rho[i] / self.case.phases[p.phase[i] as usize].rho_0;
+                    if !ratio.is_finite() || !(0.8..=1.2).contains(&ratio) {
+                        return Some(format!(
+                            "density {:.6e} kg/m^3 ({:+.1} % from rho_0)",
+                            p.rho[i],
+                            100.0 * (ratio - 1.0)
+                        ));
+                    }
+                    let d = &self.case.domain;
+                    if (0..p.dimension).any(|a| pos[a] < d.lo[a] || pos[a] > d.hi[a]) {
+                        return Some("left the domain".into());
+                    }
+                }
+            }
+            None
+        };
+        let bad: Vec<(usize, String)> = (0..p.len())
+            .filter_map(|i| problem(i).map(|w| (i, w)))
+            .take(1000)
+            .collect();
+        match bad.first() {
+            None => Ok(()),
+            Some((i, what)) => Err(SolverError::Unstable {
+                time: self.time,
+                id: p.id[*i],
+                phase: self.case.phases[p.phase[*i] as usize].name.clone(),
+                x: p.x[*i],
+                y: p.y[*i],
+                z: p.z[*i],
+                what: what.clone(),
+                count: bad.len(),
+            }),
+        }
+    }
+
     /// Advances to `target` in equal substeps no longer than the stable step, landing on it
     /// exactly. Returns the number of substeps taken.
     pub fn advance_to(&mut self, target: f64) -> Result<u64, SolverError> {
@@ -464,6 +531,8 @@ impl Solver {
                 let dt = if n <= 1.0 { left } else { left / n };
                 self.step(dt);
                 steps += 1;
+                // A moving case is checked every step, so an error says where it began.
+                self.check_health()?;
             }
             self.time = target;
             return Ok(steps);
@@ -474,6 +543,8 @@ impl Solver {
             self.step(dt);
         }
         self.time = target;
+        // Conduction keeps a maximum principle; this catches what reaches it from outside.
+        self.check_health()?;
         Ok(n)
     }
 

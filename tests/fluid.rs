@@ -189,3 +189,45 @@ fn moving_case_restores_bit_for_bit_and_convects_heat() {
     println!("moving channel: fluid gained {gained:.6} J, walls gave {walls:.6} J");
     assert!((gained - walls).abs() < 1e-9 * walls.abs());
 }
+
+#[test]
+fn an_unstable_run_stops_with_an_error_that_says_where_and_keeps_its_output() {
+    // Far too low a speed of sound: the column collapses, its density runs away.
+    let dir = tempfile::tempdir().unwrap();
+    let case = dir.path().join("collapse.toml");
+    std::fs::write(
+        &case,
+        "[simulation]\ndimension = 2\ndx = 0.01\nend_time = 0.5\nenergy_transport = true\n\
+         fluid_dynamics = true\ngravity = [0.0, -9.81]\nsound_speed = 0.3\n\
+         [output]\nmonitor_interval = 0.01\n\
+         [domain]\nlo = [-0.04, -0.04]\nhi = [0.24, 0.28]\n\
+         [[phase]]\nname = \"water\"\ntype = \"FLUID\"\nrho_0 = 1000.0\ntemp_0 = 300.0\nheat_cap = 4180.0\nheat_cond = 0.6\ndyn_visc = 0.5\n\
+         [[phase]]\nname = \"tank\"\ntype = \"WALL\"\nrho_0 = 7850.0\ntemp_0 = 300.0\nheat_cap = 470.0\nheat_cond = 45.0\n\
+         [[region]]\nphase = \"water\"\nshape = \"box\"\nlo = [0.0, 0.0]\nhi = [0.2, 0.2]\n\
+         [[region]]\nphase = \"tank\"\nshape = \"box\"\nlo = [-0.04, -0.04]\nhi = [0.24, 0.28]\nshell = 4\n",
+    )
+    .unwrap();
+    let out_dir = dir.path().join("out");
+    let run = std::process::Command::new(env!("CARGO_BIN_EXE_sph-thermal"))
+        .args(["run", "-q"])
+        .arg(&case)
+        .arg("-o")
+        .arg(&out_dir)
+        .output()
+        .unwrap();
+    assert!(!run.status.success(), "an unstable run must fail");
+    let err = String::from_utf8_lossy(&run.stderr);
+    println!("{err}");
+    assert!(
+        err.contains("unstable at t =") && err.contains("particle") && err.contains("water"),
+        "{err}"
+    );
+    // What was written before stays readable: a header and at least the first row.
+    let csv = std::fs::read_to_string(out_dir.join("monitors.csv")).unwrap();
+    let rows: Vec<&str> = csv.lines().collect();
+    assert!(rows.len() >= 2 && rows[0].starts_with("time,"));
+    for r in &rows[1..] {
+        assert!(r.split(',').all(|v| v.parse::<f64>().is_ok()), "{r}");
+    }
+    assert!(out_dir.join("particles_00000.vtu").is_file());
+}
