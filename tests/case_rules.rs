@@ -237,3 +237,44 @@ fn cli_refuses_a_bad_case_without_writing_output() {
     assert!(stderr.contains("phase[0].heat_cond"), "{stderr}");
     assert!(!out.exists(), "a refused case must not create output");
 }
+
+#[test]
+fn fluid_dynamics_keys_are_checked() {
+    // Fluid keys without fluid_dynamics, and a missing speed of sound with it.
+    let msg = error_naming(
+        &edit(
+            "energy_transport = true",
+            "energy_transport = true\ngravity = [0.0, -9.81]",
+        ),
+        "simulation.gravity",
+    );
+    assert!(msg.contains("fluid_dynamics"), "{msg}");
+    error_naming(
+        &edit(
+            "energy_transport = true",
+            "energy_transport = true\nfluid_dynamics = true",
+        ),
+        "simulation.sound_speed",
+    );
+    // dyn_visc on a wall, a law that is negative at temp_0, and a malformed law.
+    let msg = error_naming(
+        &edit("heat_cond = 45.0", "heat_cond = 45.0\ndyn_visc = 0.1"),
+        "phase[1].dyn_visc",
+    );
+    assert!(msg.contains("FLUID"), "{msg}");
+    let msg = error_naming(
+        &edit(
+            "heat_cond = 0.13",
+            "heat_cond = 0.13\ndyn_visc = { polynomial = [1.0, -0.01] }",
+        ),
+        "phase[0].dyn_visc",
+    );
+    assert!(msg.contains("temp_0"), "{msg}");
+    let msg = error_naming(
+        &edit("heat_cond = 0.13", "heat_cond = 0.13\ndyn_visc = { polynomial = [1.0], sutherland = { mu_ref = 1.0, t_ref = 300.0, s = 100.0 } }"),
+        "phase[0].dyn_visc",
+    );
+    assert!(msg.contains("one of them"), "{msg}");
+    // A good law loads.
+    load(&edit("heat_cond = 0.13", "heat_cond = 0.13\ndyn_visc = { sutherland = { mu_ref = 1.0e-3, t_ref = 300.0, s = 100.0 } }")).unwrap();
+}

@@ -67,22 +67,31 @@ fn hydrostatic_tank_settles_to_rho_g_h() {
 /// Plates at y = 0 and y = H, x periodic, driven by a body force g along x:
 /// u(y) = g / (2 nu) y (H - y) (physics.md §5). Returns the relative L2 error of u(y).
 fn poiseuille_error(n_across: usize) -> f64 {
-    let (h, rho, mu): (f64, f64, f64) = (0.02, 1000.0, 1.0);
+    poiseuille(n_across, "1.0", 300.0, 1.0).0
+}
+
+/// Runs the channel with viscosity `visc` (TOML) at uniform temperature `temp`; `mu` is the
+/// viscosity the closed form uses. Returns the relative L2 error and the mean velocity.
+fn poiseuille(n_across: usize, visc: &str, temp: f64, mu: f64) -> (f64, f64) {
+    let (h, rho): (f64, f64) = (0.02, 1000.0);
     let dx = h / n_across as f64;
     let nu = mu / rho;
-    let u_max = 0.01;
-    let g = 8.0 * nu * u_max / (h * h);
+    // The body force gives u_max = 0.01 m/s at mu = 1 Pa s.
+    let u_ref = 0.01;
+    let g = 8.0 * (1.0 / rho) * u_ref / (h * h);
     let wall = 4.0 * dx;
     let lx = 8.0 * dx;
     let src = format!(
         "[simulation]\ndimension = 2\ndx = {dx}\nend_time = 0.5\nenergy_transport = false\n\
-         fluid_dynamics = true\ngravity = [{g}, 0.0]\nref_velocity = {u_max}\n\
+         fluid_dynamics = true\ngravity = [{g}, 0.0]\nref_velocity = {u}\n\
          [domain]\nlo = [0.0, {lo}]\nhi = [{lx}, {hi}]\nperiodic = [true, false]\n\
-         [[phase]]\nname = \"oil\"\ntype = \"FLUID\"\nrho_0 = {rho}\ntemp_0 = 300.0\nheat_cap = 2000.0\nheat_cond = 0.13\ndyn_visc = {mu}\n\
-         [[phase]]\nname = \"plates\"\ntype = \"WALL\"\nrho_0 = 7850.0\ntemp_0 = 300.0\nheat_cap = 470.0\nheat_cond = 45.0\n\
+         [[phase]]\nname = \"oil\"\ntype = \"FLUID\"\nrho_0 = {rho}\ntemp_0 = {temp:?}\nheat_cap = 2000.0\nheat_cond = 0.13\ndyn_visc = {visc}\n\
+         [[phase]]\nname = \"plates\"\ntype = \"WALL\"\nrho_0 = 7850.0\ntemp_0 = {temp:?}\nheat_cap = 470.0\nheat_cond = 45.0\n\
          [[region]]\nphase = \"oil\"\nshape = \"box\"\nlo = [0.0, 0.0]\nhi = [{lx}, {h}]\n\
          [[region]]\nphase = \"plates\"\nshape = \"box\"\nlo = [0.0, {lo}]\nhi = [{lx}, 0.0]\n\
          [[region]]\nphase = \"plates\"\nshape = \"box\"\nlo = [0.0, {h}]\nhi = [{lx}, {hi}]\n",
+        // c0 = 10 x 0.02 m/s, for the fastest channel run here (mu = 0.5 Pa s).
+        u = 2.0 * u_ref,
         lo = -wall,
         hi = h + wall,
     );
@@ -91,11 +100,13 @@ fn poiseuille_error(n_across: usize) -> f64 {
     let steps = s.advance_to(0.5).unwrap();
     let p = s.particles();
     let oil = s.case().phase_index("oil").unwrap() as u16;
-    let (mut num, mut den) = (0.0, 0.0);
+    let (mut num, mut den, mut sum_u, mut n) = (0.0, 0.0, 0.0, 0);
     for i in (0..p.len()).filter(|&i| p.phase[i] == oil) {
         let exact = g / (2.0 * nu) * p.y[i] * (h - p.y[i]);
         num += (p.vx[i] - exact).powi(2);
         den += exact * exact;
+        sum_u += p.vx[i];
+        n += 1;
         assert!(
             p.y[i] > 0.0 && p.y[i] < h,
             "particle left the channel: y = {}",
@@ -104,10 +115,10 @@ fn poiseuille_error(n_across: usize) -> f64 {
     }
     let l2 = (num / den).sqrt();
     println!(
-        "poiseuille, {n_across} particles across: {steps} steps, relative L2 error of u(y) {:.3}%",
+        "poiseuille, {n_across} across, dyn_visc = {visc} at {temp} K: {steps} steps, relative L2 error of u(y) {:.3}%",
         100.0 * l2
     );
-    l2
+    (l2, sum_u / n as f64)
 }
 
 #[test]
@@ -118,6 +129,22 @@ fn poiseuille_flow_reaches_the_parabola() {
     // fraction of a spacing off the particle interface) halves with the spacing.
     assert!(fine < 0.03, "{fine}");
     assert!(fine < 0.6 * coarse, "{coarse} -> {fine}");
+}
+
+/// Every particle's id, position, velocity and temperature as bits.
+fn bits(s: &Solver) -> Vec<(u32, u64, u64, u64, u64)> {
+    let p = s.particles();
+    (0..p.len())
+        .map(|i| {
+            (
+                p.id[i],
+                p.x[i].to_bits(),
+                p.y[i].to_bits(),
+                p.vx[i].to_bits(),
+                p.temp[i].to_bits(),
+            )
+        })
+        .collect()
 }
 
 #[test]
@@ -139,35 +166,11 @@ fn moving_case_restores_bit_for_bit_and_convects_heat() {
     s.advance_to(0.05).unwrap();
     let snap = s.snapshot();
     s.advance_to(0.1).unwrap();
-    let first: Vec<(u32, u64, u64, u64)> = {
-        let p = s.particles();
-        (0..p.len())
-            .map(|i| {
-                (
-                    p.id[i],
-                    p.x[i].to_bits(),
-                    p.vx[i].to_bits(),
-                    p.temp[i].to_bits(),
-                )
-            })
-            .collect()
-    };
+    let first = bits(&s);
     let m1 = s.monitors();
     s.restore(&snap).unwrap();
     s.advance_to(0.1).unwrap();
-    let again: Vec<(u32, u64, u64, u64)> = {
-        let p = s.particles();
-        (0..p.len())
-            .map(|i| {
-                (
-                    p.id[i],
-                    p.x[i].to_bits(),
-                    p.vx[i].to_bits(),
-                    p.temp[i].to_bits(),
-                )
-            })
-            .collect()
-    };
+    let again = bits(&s);
     assert_eq!(first, again, "restored run differs");
     assert_eq!(m1, s.monitors());
     // Heat flows in from the hot plate while the fluid moves, and the energy budget closes:
@@ -230,4 +233,30 @@ fn an_unstable_run_stops_with_an_error_that_says_where_and_keeps_its_output() {
         assert!(r.split(',').all(|v| v.parse::<f64>().is_ok()), "{r}");
     }
     assert!(out_dir.join("particles_00000.vtu").is_file());
+}
+
+#[test]
+fn poiseuille_flow_rate_follows_the_viscosity_law() {
+    // mu(T) = 4 - 0.01 T: 1 Pa s at 300 K, 0.5 Pa s at 350 K. The flow rate of Poiseuille
+    // flow is inversely proportional to mu, so the hotter channel carries twice as much.
+    let law = "{ polynomial = [4.0, -0.01] }";
+    let (e300, u300) = poiseuille(20, law, 300.0, 1.0);
+    let (e350, u350) = poiseuille(20, law, 350.0, 0.5);
+    let ratio = u350 / u300;
+    println!("flow-rate ratio 350 K / 300 K = {ratio:.4} (closed form 2)");
+    // The wall error (3.6 % at this resolution, the same in both) cancels in the ratio.
+    assert!((ratio / 2.0 - 1.0).abs() < 0.01, "{ratio}");
+    assert!(e300 < 0.05 && e350 < 0.05);
+    // Sutherland's law reproduces its reference value and grows with temperature.
+    let su = sph_thermal::case::Viscosity::Sutherland {
+        mu_ref: 1.716e-5,
+        t_ref: 273.15,
+        s: 110.4,
+    };
+    assert!((su.at(273.15) - 1.716e-5).abs() < 1e-15);
+    assert!(
+        (su.at(400.0) / 2.286e-5 - 1.0).abs() < 0.01,
+        "{}",
+        su.at(400.0)
+    );
 }

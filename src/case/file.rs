@@ -86,7 +86,33 @@ pub struct PhaseFile {
     #[serde(default)]
     pub evolve_temp: Option<Spanned<bool>>,
     #[serde(default)]
-    pub dyn_visc: Option<Spanned<f64>>,
+    pub dyn_visc: Option<Spanned<ViscosityFile>>,
+}
+
+/// `dyn_visc = 0.05`, `dyn_visc = { polynomial = [a0, a1, a2] }` or
+/// `dyn_visc = { sutherland = { mu_ref = .., t_ref = .., s = .. } }`.
+#[derive(Debug, Deserialize)]
+#[serde(untagged)]
+pub enum ViscosityFile {
+    Constant(f64),
+    Law(ViscosityLawFile),
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ViscosityLawFile {
+    #[serde(default)]
+    pub polynomial: Option<Vec<f64>>,
+    #[serde(default)]
+    pub sutherland: Option<SutherlandFile>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SutherlandFile {
+    pub mu_ref: f64,
+    pub t_ref: f64,
+    pub s: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]

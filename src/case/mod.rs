@@ -162,8 +162,41 @@ pub struct Phase {
     pub heat_cond: f64,
     /// Whether the temperature of this phase evolves (always true for FLUID).
     pub evolve_temp: bool,
-    /// Dynamic viscosity [Pa s] (FLUID only; 0 for walls).
-    pub dyn_visc: f64,
+    /// Dynamic viscosity (FLUID only; zero for walls).
+    pub dyn_visc: Viscosity,
+}
+
+/// Dynamic viscosity [Pa s] as a function of temperature [K].
+#[derive(Debug, Clone, PartialEq)]
+pub enum Viscosity {
+    Constant(f64),
+    /// `mu = a0 + a1 T + a2 T^2 + ...`
+    Polynomial(Vec<f64>),
+    /// `mu = mu_ref (T / t_ref)^(3/2) (t_ref + s) / (T + s)`
+    Sutherland {
+        mu_ref: f64,
+        t_ref: f64,
+        s: f64,
+    },
+}
+
+impl Viscosity {
+    /// The viscosity at `t` [K], never negative (a polynomial fitted over a range can dip
+    /// below zero outside it; the case is checked at `temp_0`).
+    pub fn at(&self, t: f64) -> f64 {
+        let mu = match self {
+            Viscosity::Constant(mu) => *mu,
+            Viscosity::Polynomial(a) => a.iter().rev().fold(0.0, |acc, c| acc * t + c),
+            Viscosity::Sutherland { mu_ref, t_ref, s } => {
+                mu_ref * (t / t_ref).powf(1.5) * (t_ref + s) / (t + s)
+            }
+        };
+        mu.max(0.0)
+    }
+
+    pub fn is_zero(&self) -> bool {
+        matches!(self, Viscosity::Constant(mu) if *mu == 0.0)
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -261,15 +261,49 @@ pub(super) fn validate(raw: CaseFile, src: &str, origin: &str, base_dir: &Path) 
         }
         let dyn_visc = match (&p.dyn_visc, p.kind) {
             (Some(v), PhaseKind::Fluid) => {
-                let mu = *v.get_ref();
-                if !(mu.is_finite() && mu >= 0.0) {
-                    return Err(r.at(
-                        span(v),
-                        key("dyn_visc"),
-                        format!("{mu} is not allowed: expected a dynamic viscosity >= 0 Pa s"),
-                    ));
+                use super::file::{ViscosityFile, ViscosityLawFile};
+                let bad = |msg: String| r.at(span(v), key("dyn_visc"), msg);
+                let law = match v.get_ref() {
+                    ViscosityFile::Constant(mu) => super::Viscosity::Constant(*mu),
+                    ViscosityFile::Law(ViscosityLawFile {
+                        polynomial: Some(a),
+                        sutherland: None,
+                    }) if !a.is_empty() && a.iter().all(|c| c.is_finite()) => {
+                        super::Viscosity::Polynomial(a.clone())
+                    }
+                    ViscosityFile::Law(ViscosityLawFile {
+                        polynomial: None,
+                        sutherland: Some(su),
+                    }) => {
+                        if !(su.mu_ref > 0.0 && su.t_ref > 0.0 && su.s >= 0.0) {
+                            return Err(bad(format!(
+                                "sutherland needs mu_ref > 0 Pa s, t_ref > 0 K and s >= 0 K (got {}, {}, {})",
+                                su.mu_ref, su.t_ref, su.s
+                            )));
+                        }
+                        super::Viscosity::Sutherland {
+                            mu_ref: su.mu_ref,
+                            t_ref: su.t_ref,
+                            s: su.s,
+                        }
+                    }
+                    ViscosityFile::Law(_) => {
+                        return Err(bad("expected a number [Pa s], { polynomial = [a0, a1, ...] } (finite coefficients, T in K) or { sutherland = { mu_ref, t_ref, s } }, one of them".into()))
+                    }
+                };
+                let raw = match &law {
+                    super::Viscosity::Constant(mu) => *mu,
+                    super::Viscosity::Polynomial(a) => {
+                        a.iter().rev().fold(0.0, |acc, c| acc * temp_0 + c)
+                    }
+                    l => l.at(temp_0),
+                };
+                if !(raw.is_finite() && raw >= 0.0) {
+                    return Err(bad(format!(
+                        "gives {raw} Pa s at temp_0 = {temp_0} K: expected a dynamic viscosity >= 0 Pa s"
+                    )));
                 }
-                mu
+                law
             }
             (Some(v), _) => {
                 return Err(r.at(
@@ -278,7 +312,7 @@ pub(super) fn validate(raw: CaseFile, src: &str, origin: &str, base_dir: &Path) 
                     format!("is set on wall phase {name:?}: dyn_visc applies to FLUID phases"),
                 ))
             }
-            (None, _) => 0.0,
+            (None, _) => super::Viscosity::Constant(0.0),
         };
         phases.push(Phase {
             dyn_visc,

@@ -9,7 +9,7 @@
 
 use rayon::prelude::*;
 
-use crate::case::{Case, PhaseKind};
+use crate::case::{Case, PhaseKind, Viscosity};
 use crate::kernel::Kernel;
 use crate::neighbours::CellList;
 use crate::particles::Particles;
@@ -54,7 +54,7 @@ pub struct Fluid {
     /// Per phase: reference density, Tait B, viscosity, whether it is a fluid.
     rho0: Vec<f64>,
     b: Vec<f64>,
-    mu: Vec<f64>,
+    mu: Vec<Viscosity>,
     is_fluid: Vec<bool>,
     /// The fluid phase whose equation of state the walls use.
     wall_fluid: usize,
@@ -85,7 +85,7 @@ impl Fluid {
             h,
             laplacian_scale: 1.0,
             b: rho0.iter().map(|r| c0 * c0 * r / GAMMA).collect(),
-            mu: case.phases.iter().map(|p| p.dyn_visc).collect(),
+            mu: case.phases.iter().map(|p| p.dyn_visc.clone()).collect(),
             rho0,
             is_fluid,
             wall_fluid,
@@ -145,23 +145,27 @@ impl Fluid {
     /// Largest stable step from the acoustic, viscous and body-force bounds (physics.md §4).
     pub fn time_step(&self, parts: &Particles, rates: &FluidRates) -> f64 {
         let n = parts.len();
-        let (vmax, amax) = (0..n)
+        // Largest speed, acceleration and kinematic viscosity mu(T) / rho_0.
+        let (vmax, amax, numax) = (0..n)
             .into_par_iter()
             .filter(|&i| self.is_fluid(parts.phase[i]))
             .map(|i| {
                 let v = parts.velocity(i);
                 let a = rates.accel[i];
-                (dot(v, v).sqrt(), dot(a, a).sqrt())
+                let ph = parts.phase[i] as usize;
+                let nu = self.mu[ph].at(parts.temp[i]) / self.rho0[ph];
+                (dot(v, v).sqrt(), dot(a, a).sqrt(), nu)
             })
-            .reduce(|| (0.0, 0.0), |x, y| (x.0.max(y.0), x.1.max(y.1)));
+            .reduce(
+                || (0.0, 0.0, 0.0),
+                |x, y| (x.0.max(y.0), x.1.max(y.1), x.2.max(y.2)),
+            );
         // physics.md bounds the acoustic step by 0.25 h / (c0 + |v|). With kick-drift-kick at
         // h = 1.5 dx that factor grew a free-surface instability in the hydrostatic tank;
         // 0.1 and 0.125 were stable, so half the bound is used.
         let mut dt = 0.125 * self.h / (self.c0 + vmax);
-        for (p, &mu) in self.mu.iter().enumerate() {
-            if self.is_fluid[p] && mu > 0.0 {
-                dt = dt.min(0.125 * self.rho0[p] * self.h * self.h / mu);
-            }
+        if numax > 0.0 {
+            dt = dt.min(0.125 * self.h * self.h / numax);
         }
         let a = amax.max(dot(self.gravity, self.gravity).sqrt());
         if a > 0.0 {
@@ -257,7 +261,7 @@ impl Fluid {
                 let rho_i = parts.rho[i];
                 let p_i = wall.pressure[i];
                 let v_i = parts.velocity(i);
-                let mu_i = self.mu[pi_phase];
+                let mu_i = self.mu[pi_phase].at(parts.temp[i]);
                 let b = self.b[pi_phase];
                 let rho0 = self.rho0[pi_phase];
                 let mut a = [0.0; 3];
@@ -294,7 +298,7 @@ impl Fluid {
                     let pterm = -vol_j * (p_i + p_j) / rho_i;
                     // Morris viscosity; walls take the fluid's viscosity and mirrored velocity.
                     let mu_j = if j_fluid {
-                        self.mu[parts.phase[j] as usize]
+                        self.mu[parts.phase[j] as usize].at(parts.temp[j])
                     } else {
                         mu_i
                     };
