@@ -15,7 +15,7 @@ use crate::monitors::{phase_temperatures, FluidMonitor, Monitors, WallMonitor, W
 use crate::neighbours::CellList;
 use crate::particles::Particles;
 use crate::physics::energy::{laplacian_scale, Conduction};
-use crate::physics::fluid::{Fluid, FluidRates, WallState};
+use crate::physics::fluid::{Fluid, FluidRates, WallMotion, WallState};
 
 /// Errors from driving a simulation (the case itself was valid).
 #[derive(Debug, thiserror::Error)]
@@ -92,6 +92,12 @@ pub struct Solver {
     wall_state: WallState,
     /// Fluid rates at the current state (first same as last in the kick-drift-kick scheme).
     fluid_rates: FluidRates,
+    /// Initial positions by particle id, for walls that move rigidly.
+    initial_positions: Vec<[f64; 3]>,
+    /// Kinematics of moving wall particles (zero elsewhere), for the wall state.
+    wall_motion: WallMotion,
+    /// Time the moving walls were last placed at.
+    wall_time: f64,
 }
 
 /// Positions, velocities and densities of moving particles, in the solver's particle order
@@ -158,8 +164,21 @@ impl Solver {
             fluid: Fluid::new(&case),
             wall_state: WallState::default(),
             fluid_rates: FluidRates::default(),
+            initial_positions: Vec::new(),
+            wall_motion: WallMotion::default(),
+            wall_time: 0.0,
             case,
         };
+        if s.fluid.is_some() {
+            let p = &s.parts;
+            let mut x0 = vec![[0.0; 3]; p.len()];
+            for i in 0..p.len() {
+                x0[p.id[i] as usize] = p.position(i);
+            }
+            s.initial_positions = x0;
+            let t = s.time;
+            s.move_walls(t);
+        }
         if let Some(f) = &s.fluid {
             f.hydrostatic_init(&mut s.parts, s.case.simulation.dx, s.case.domain.periodic);
         }
@@ -172,13 +191,54 @@ impl Solver {
         s
     }
 
+    /// Places MOVINGWALL particles where their motion has them at time `t`, with their
+    /// velocities. Their accelerations follow in [`Self::fluid_forces`], after the sort.
+    fn move_walls(&mut self, t: f64) {
+        self.wall_time = t;
+        let n = self.parts.len();
+        let dom = &self.case.domain;
+        for i in 0..n {
+            let Some(motion) = &self.case.phases[self.parts.phase[i] as usize].motion else {
+                continue;
+            };
+            let pose = motion.pose(t);
+            let x = pose.place(self.initial_positions[self.parts.id[i] as usize]);
+            let (v, _) = pose.velocity_acceleration(x);
+            let p = &mut self.parts;
+            (p.x[i], p.y[i], p.z[i]) = (dom.wrap(0, x[0]), dom.wrap(1, x[1]), dom.wrap(2, x[2]));
+            (p.vx[i], p.vy[i], p.vz[i]) = (v[0], v[1], v[2]);
+        }
+    }
+
+    /// Accelerations of MOVINGWALL particles at their current positions (particle order
+    /// changes with every sort, so this runs after it).
+    fn update_wall_motion(&mut self) {
+        let n = self.parts.len();
+        let m = &mut self.wall_motion;
+        m.accel.clear();
+        m.accel.resize(n, [0.0; 3]);
+        m.spin.clear();
+        m.spin.resize(n, [0.0; 3]);
+        for i in 0..n {
+            if let Some(motion) = &self.case.phases[self.parts.phase[i] as usize].motion {
+                let pose = motion.pose(self.wall_time);
+                m.accel[i] = pose.velocity_acceleration(self.parts.position(i)).1;
+                m.spin[i] = pose.spin();
+            }
+        }
+    }
+
     /// Wall states and fluid rates at the current positions (no-op at rest).
     fn fluid_forces(&mut self) {
+        if self.fluid.is_some() {
+            self.update_wall_motion();
+        }
         if let Some(fluid) = &self.fluid {
             fluid.wall_state(
                 &self.parts,
                 &self.cells,
                 self.kernel.as_ref(),
+                &self.wall_motion,
                 &mut self.wall_state,
             );
             fluid.rates(
@@ -238,15 +298,12 @@ impl Solver {
             p.x[i] += dt * p.vx[i];
             p.y[i] += dt * p.vy[i];
             p.z[i] += dt * p.vz[i];
-            for (a, x) in [&mut p.x[i], &mut p.y[i], &mut p.z[i]]
-                .into_iter()
-                .enumerate()
-            {
-                if dom.periodic[a] {
-                    *x = dom.lo[a] + (*x - dom.lo[a]).rem_euclid(dom.length(a));
-                }
-            }
+            p.x[i] = dom.wrap(0, p.x[i]);
+            p.y[i] = dom.wrap(1, p.y[i]);
+            p.z[i] = dom.wrap(2, p.z[i]);
         }
+        let t = self.time + dt;
+        self.move_walls(t);
         self.rebuild_neighbours();
         self.fluid_forces();
         let Some(fluid) = &self.fluid else { return };

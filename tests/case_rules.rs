@@ -278,3 +278,112 @@ fn fluid_dynamics_keys_are_checked() {
     // A good law loads.
     load(&edit("heat_cond = 0.13", "heat_cond = 0.13\ndyn_visc = { sutherland = { mu_ref = 1.0e-3, t_ref = 300.0, s = 100.0 } }")).unwrap();
 }
+
+#[test]
+fn motion_keys_are_checked() {
+    let fluid = "energy_transport = true\nfluid_dynamics = true\nsound_speed = 10.0";
+    let moving = |motion: &str| {
+        edit("energy_transport = true", fluid).replace(
+            "type = \"WALL\"",
+            &format!("type = \"MOVINGWALL\"\nmotion = {motion}"),
+        )
+    };
+    // Motion on a fixed WALL, and motion without the fluid solver.
+    let msg = error_naming(
+        &edit("energy_transport = true", fluid).replace(
+            "evolve_temp = true",
+            "evolve_temp = true\nmotion = { translation = { velocity = [1.0, 0.0] } }",
+        ),
+        "phase[1].motion",
+    );
+    assert!(msg.contains("MOVINGWALL"), "{msg}");
+    let msg = error_naming(
+        &GOOD.replace(
+            "type = \"WALL\"",
+            "type = \"MOVINGWALL\"\nmotion = { rotation = { center = [0.1, 0.1], rpm = 60.0 } }",
+        ),
+        "phase[1].motion",
+    );
+    assert!(msg.contains("fluid_dynamics"), "{msg}");
+    // Wrong vector length, a 2D rotation about x, table rows of the wrong width or going back
+    // in time, a table with both rows and a file, a table file that does not exist.
+    let msg = error_naming(
+        &moving("{ translation = { velocity = [1.0, 0.0, 0.0] } }"),
+        "phase[1].motion.translation.velocity",
+    );
+    assert!(msg.contains("expected 2"), "{msg}");
+    error_naming(
+        &moving("{ rotation = { center = [0.1, 0.1], rpm = 60.0, axis = \"x\" } }"),
+        "phase[1].motion.rotation.axis",
+    );
+    let msg = error_naming(
+        &moving("{ table = { rows = [[0.0, 0.0, 0.0, 0.0], [1.0, 0.1, 0.0]] } }"),
+        "phase[1].motion.table.rows[1]",
+    );
+    assert!(msg.contains("expected 4"), "{msg}");
+    let msg = error_naming(
+        &moving("{ table = { rows = [[0.0, 0.0, 0.0, 0.0], [0.0, 0.1, 0.0, 0.0]] } }"),
+        "phase[1].motion.table.rows[1]",
+    );
+    assert!(msg.contains("increase"), "{msg}");
+    error_naming(
+        &moving("{ table = { rows = [[0.0, 0.0, 0.0, 0.0]], file = \"poses.csv\" } }"),
+        "phase[1].motion.table",
+    );
+    error_naming(
+        &moving("{ table = { file = \"no_such_poses.csv\" } }"),
+        "phase[1].motion.table.file",
+    );
+    // Good motions load.
+    for m in [
+        "{ translation = { velocity = [0.1, 0.0] } }",
+        "{ rotation = { center = [0.1, 0.1], rpm = 60.0 } }",
+        "{ table = { center = [0.1, 0.1], rows = [[0.0, 0.0, 0.0, 0.0], [1.0, 0.0, 0.01, 90.0]] } }",
+    ] {
+        load(&moving(m)).unwrap_or_else(|e| panic!("{m}: {e}"));
+    }
+}
+
+#[test]
+fn a_pose_table_is_read_from_csv() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("poses.csv"),
+        "t,dx,dy,angle\n0.0,0.0,0.0,0.0\n1.0,0.02,0.0,90.0\n",
+    )
+    .unwrap();
+    let src = edit(
+        "energy_transport = true",
+        "energy_transport = true\nfluid_dynamics = true\nsound_speed = 10.0",
+    )
+    .replace(
+        "type = \"WALL\"",
+        "type = \"MOVINGWALL\"\nmotion = { table = { center = [0.1, 0.1], file = \"poses.csv\" } }",
+    );
+    let case = Case::from_toml(&src, "case.toml", dir.path()).unwrap();
+    let Some(sph_thermal::case::Motion::Table {
+        time,
+        offset,
+        angle,
+        ..
+    }) = &case.phases[1].motion
+    else {
+        panic!("expected a table motion");
+    };
+    assert_eq!(time, &[0.0, 1.0]);
+    assert_eq!(offset[1], [0.02, 0.0, 0.0]);
+    assert!((angle[1] - std::f64::consts::FRAC_PI_2).abs() < 1e-15);
+    // A bad number names the line and column.
+    std::fs::write(
+        dir.path().join("poses.csv"),
+        "t,dx,dy,angle\n0.0,0.0,zero,0.0\n",
+    )
+    .unwrap();
+    let err = Case::from_toml(&src, "case.toml", dir.path())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("phase[1].motion.table.file") && err.contains("line 2"),
+        "{err}"
+    );
+}

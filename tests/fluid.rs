@@ -260,3 +260,101 @@ fn poiseuille_flow_rate_follows_the_viscosity_law() {
         su.at(400.0)
     );
 }
+
+#[test]
+fn couette_flow_between_a_rotating_and_a_fixed_cylinder() {
+    // Inner cylinder (MOVINGWALL) of radius R1 turning at omega, outer one (WALL) at R2 fixed:
+    // u_theta(r) = A r + B / r, A = -omega R1^2 / (R2^2 - R1^2), B = omega R1^2 R2^2 / (R2^2 - R1^2).
+    let (dx, r1, r2, omega): (f64, f64, f64, f64) = (0.001, 0.01, 0.02, 1.0);
+    let rpm = omega * 60.0 / (2.0 * std::f64::consts::PI);
+    let outer = r2 + 4.0 * dx;
+    let src = format!(
+        "[simulation]\ndimension = 2\ndx = {dx}\nend_time = 0.5\nenergy_transport = false\n\
+         fluid_dynamics = true\nref_velocity = 0.02\n\
+         [domain]\nlo = [-0.026, -0.026]\nhi = [0.026, 0.026]\n\
+         [[phase]]\nname = \"oil\"\ntype = \"FLUID\"\nrho_0 = 1000.0\ntemp_0 = 300.0\nheat_cap = 2000.0\nheat_cond = 0.13\ndyn_visc = 1.0\n\
+         [[phase]]\nname = \"rotor\"\ntype = \"MOVINGWALL\"\nrho_0 = 7850.0\ntemp_0 = 300.0\nheat_cap = 470.0\nheat_cond = 45.0\n\
+         motion = {{ rotation = {{ center = [0.0, 0.0], rpm = {rpm} }} }}\n\
+         [[phase]]\nname = \"stator\"\ntype = \"WALL\"\nrho_0 = 7850.0\ntemp_0 = 300.0\nheat_cap = 470.0\nheat_cond = 45.0\n\
+         [[region]]\nphase = \"oil\"\nshape = \"cylinder\"\ncenter = [0.0, 0.0]\nradius = {r2}\n\
+         [[region]]\nphase = \"stator\"\nshape = \"cylinder\"\ncenter = [0.0, 0.0]\nradius = {outer}\nshell = 4\n\
+         [[region]]\nphase = \"rotor\"\nshape = \"cylinder\"\ncenter = [0.0, 0.0]\nradius = {r1}\n"
+    );
+    let mut s = solver(&src);
+    // 50 viscous times gap^2 / (pi^2 nu) = 0.01 s: steady.
+    let steps = s.advance_to(0.5).unwrap();
+    let p = s.particles();
+    let oil = s.case().phase_index("oil").unwrap() as u16;
+    let a = -omega * r1 * r1 / (r2 * r2 - r1 * r1);
+    let b = omega * r1 * r1 * r2 * r2 / (r2 * r2 - r1 * r1);
+    let (mut num, mut den) = (0.0, 0.0);
+    for i in (0..p.len()).filter(|&i| p.phase[i] == oil) {
+        let r = p.x[i].hypot(p.y[i]);
+        assert!(
+            r > r1 - 0.5 * dx && r < r2 + 0.5 * dx,
+            "particle left the gap: r = {r}"
+        );
+        let u_theta = (-p.y[i] * p.vx[i] + p.x[i] * p.vy[i]) / r;
+        let exact = a * r + b / r;
+        num += (u_theta - exact).powi(2);
+        den += exact * exact;
+    }
+    let l2 = (num / den).sqrt();
+    println!(
+        "couette: {steps} steps, relative L2 error of u_theta(r) {:.2}%",
+        100.0 * l2
+    );
+    // The issue's bar: 5 %.
+    assert!(l2 < 0.05, "{l2}");
+}
+
+#[test]
+fn a_pose_table_drives_a_wall_like_the_motion_it_tabulates() {
+    // The Couette rotor turning at 1 rad/s, once as a rotation and once as a two-row table
+    // (0 and 57.3 degrees at 0 and 1 s): after 100 steps the states agree to round-off.
+    let base = |motion: &str| {
+        format!(
+            "[simulation]\ndimension = 2\ndx = 0.002\nend_time = 1.0\nenergy_transport = true\n\
+             fluid_dynamics = true\nref_velocity = 0.05\n\
+             [domain]\nlo = [-0.03, -0.03]\nhi = [0.03, 0.03]\n\
+             [[phase]]\nname = \"oil\"\ntype = \"FLUID\"\nrho_0 = 1000.0\ntemp_0 = 300.0\nheat_cap = 2000.0\nheat_cond = 0.13\ndyn_visc = 1.0\n\
+             [[phase]]\nname = \"rotor\"\ntype = \"MOVINGWALL\"\nrho_0 = 7850.0\ntemp_0 = 350.0\nheat_cap = 470.0\nheat_cond = 45.0\n\
+             motion = {motion}\n\
+             [[phase]]\nname = \"stator\"\ntype = \"WALL\"\nrho_0 = 7850.0\ntemp_0 = 300.0\nheat_cap = 470.0\nheat_cond = 45.0\n\
+             [[region]]\nphase = \"oil\"\nshape = \"cylinder\"\ncenter = [0.0, 0.0]\nradius = 0.02\n\
+             [[region]]\nphase = \"stator\"\nshape = \"cylinder\"\ncenter = [0.0, 0.0]\nradius = 0.028\nshell = 4\n\
+             [[region]]\nphase = \"rotor\"\nshape = \"cylinder\"\ncenter = [0.0, 0.0]\nradius = 0.01\n"
+        )
+    };
+    let rpm = 60.0 / (2.0 * std::f64::consts::PI);
+    let deg = 1.0f64.to_degrees();
+    let mut a = solver(&base(&format!(
+        "{{ rotation = {{ center = [0.0, 0.0], rpm = {rpm} }} }}"
+    )));
+    let mut b = solver(&base(&format!(
+        "{{ table = {{ center = [0.0, 0.0], rows = [[0.0, 0.0, 0.0, 0.0], [1.0, 0.0, 0.0, {deg}]] }} }}"
+    )));
+    for _ in 0..100 {
+        let dt = a.stable_step();
+        a.step(dt);
+        b.step(dt);
+    }
+    let (pa, pb) = (a.particles(), b.particles());
+    let mut worst: f64 = 0.0;
+    let mut vmax: f64 = 0.0;
+    for i in 0..pa.len() {
+        assert_eq!(pa.id[i], pb.id[i]);
+        worst = worst.max((pa.vx[i] - pb.vx[i]).abs().max((pa.vy[i] - pb.vy[i]).abs()));
+        worst = worst.max(
+            (pa.x[i] - pb.x[i])
+                .abs()
+                .max((pa.temp[i] - pb.temp[i]).abs() * 1e-3),
+        );
+        vmax = vmax.max(pa.vx[i].hypot(pa.vy[i]));
+    }
+    assert!(vmax > 0.005, "the rotor did not drive the oil: {vmax}");
+    assert!(
+        worst < 1e-9 * vmax.max(1.0),
+        "table and rotation differ by {worst}"
+    );
+}

@@ -87,6 +87,36 @@ pub struct PhaseFile {
     pub evolve_temp: Option<Spanned<bool>>,
     #[serde(default)]
     pub dyn_visc: Option<Spanned<ViscosityFile>>,
+    #[serde(default)]
+    pub motion: Option<Spanned<MotionFile>>,
+}
+
+/// `motion = { translation = { velocity = [..] } }`,
+/// `motion = { rotation = { center = [..], rpm = .., axis = "z" } }` or
+/// `motion = { table = { center = [..], axis = "z", rows = [[t, dx, dy, angle], ..] } }`
+/// (or `file = "poses.csv"` instead of `rows`).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "snake_case")]
+pub enum MotionFile {
+    Translation {
+        velocity: Vec<f64>,
+    },
+    Rotation {
+        center: Vec<f64>,
+        rpm: f64,
+        #[serde(default)]
+        axis: Option<AxisName>,
+    },
+    Table {
+        #[serde(default)]
+        center: Option<Vec<f64>>,
+        #[serde(default)]
+        axis: Option<AxisName>,
+        #[serde(default)]
+        rows: Option<Vec<Vec<f64>>>,
+        #[serde(default)]
+        file: Option<String>,
+    },
 }
 
 /// `dyn_visc = 0.05`, `dyn_visc = { polynomial = [a0, a1, a2] }` or

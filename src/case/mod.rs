@@ -146,6 +146,15 @@ impl Domain {
     pub fn length(&self, axis: usize) -> f64 {
         self.hi[axis] - self.lo[axis]
     }
+
+    /// `x` on `axis` brought back into the domain when the axis is periodic.
+    pub fn wrap(&self, axis: usize, x: f64) -> f64 {
+        if self.periodic[axis] {
+            self.lo[axis] + (x - self.lo[axis]).rem_euclid(self.length(axis))
+        } else {
+            x
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -164,6 +173,166 @@ pub struct Phase {
     pub evolve_temp: bool,
     /// Dynamic viscosity (FLUID only; zero for walls).
     pub dyn_visc: Viscosity,
+    /// Rigid motion of a MOVINGWALL phase (`None`: at rest).
+    pub motion: Option<Motion>,
+}
+
+/// Rigid motion of a MOVINGWALL phase. The region geometry is the body's reference pose;
+/// every motion is a function of the simulation time.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Motion {
+    /// Constant velocity [m/s], in the reference pose at `start` [s].
+    Translation { velocity: [f64; 3], start: f64 },
+    /// Rotation about `axis` through `center` at `omega` [rad/s] (counter-clockwise seen from
+    /// the axis' positive end; in 2D about z), in the reference pose at `start` [s].
+    Rotation {
+        center: [f64; 3],
+        omega: f64,
+        axis: Axis,
+        start: f64,
+    },
+    /// A table of poses, interpolated linearly: at `time[k]` the pivot `center` has moved by
+    /// `offset[k]` [m] and the body has turned by `angle[k]` [rad] about `axis` through the
+    /// moved pivot. Before the first row and after the last the body holds that row's pose.
+    Table {
+        center: [f64; 3],
+        axis: Axis,
+        time: Vec<f64>,
+        offset: Vec<[f64; 3]>,
+        angle: Vec<f64>,
+    },
+}
+
+/// The pose and rates of a rigid motion at one time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RigidPose {
+    /// Pivot in the reference pose.
+    pub pivot: [f64; 3],
+    /// Where the pivot is now.
+    pub moved_pivot: [f64; 3],
+    /// Angle turned about `axis` [rad].
+    pub angle: f64,
+    /// Velocity of the pivot [m/s].
+    pub velocity: [f64; 3],
+    /// Angular speed about `axis` [rad/s].
+    pub omega: f64,
+    pub axis: Axis,
+}
+
+impl RigidPose {
+    /// Where the point that was at `x0` in the reference pose is now.
+    pub fn place(&self, x0: [f64; 3]) -> [f64; 3] {
+        let (a, b) = self.axis.plane();
+        let (s, c) = self.angle.sin_cos();
+        let mut x = [0.0; 3];
+        for k in 0..3 {
+            x[k] = self.moved_pivot[k] + x0[k] - self.pivot[k];
+        }
+        let (u, v) = (x0[a] - self.pivot[a], x0[b] - self.pivot[b]);
+        x[a] = self.moved_pivot[a] + c * u - s * v;
+        x[b] = self.moved_pivot[b] + s * u + c * v;
+        x
+    }
+
+    /// Velocity and acceleration of the body's point now at `x` (piecewise-constant rates:
+    /// the acceleration is the centripetal one).
+    pub fn velocity_acceleration(&self, x: [f64; 3]) -> ([f64; 3], [f64; 3]) {
+        let (a, b) = self.axis.plane();
+        let (u, v) = (x[a] - self.moved_pivot[a], x[b] - self.moved_pivot[b]);
+        let (mut vel, mut acc) = (self.velocity, [0.0; 3]);
+        let w = self.omega;
+        vel[a] -= w * v;
+        vel[b] += w * u;
+        acc[a] = -w * w * u;
+        acc[b] = -w * w * v;
+        (vel, acc)
+    }
+
+    /// Angular velocity vector [rad/s].
+    pub fn spin(&self) -> [f64; 3] {
+        let mut s = [0.0; 3];
+        s[self.axis as usize] = self.omega;
+        s
+    }
+}
+
+impl Motion {
+    /// Pose and rates at simulation time `t`.
+    pub fn pose(&self, t: f64) -> RigidPose {
+        match self {
+            Motion::Translation { velocity, start } => {
+                let dt = t - start;
+                RigidPose {
+                    pivot: [0.0; 3],
+                    moved_pivot: [velocity[0] * dt, velocity[1] * dt, velocity[2] * dt],
+                    angle: 0.0,
+                    velocity: *velocity,
+                    omega: 0.0,
+                    axis: Axis::Z,
+                }
+            }
+            Motion::Rotation {
+                center,
+                omega,
+                axis,
+                start,
+            } => RigidPose {
+                pivot: *center,
+                moved_pivot: *center,
+                angle: omega * (t - start),
+                velocity: [0.0; 3],
+                omega: *omega,
+                axis: *axis,
+            },
+            Motion::Table {
+                center,
+                axis,
+                time,
+                offset,
+                angle,
+            } => {
+                let at = |k: usize, vel: [f64; 3], omega: f64| RigidPose {
+                    pivot: *center,
+                    moved_pivot: std::array::from_fn(|a| center[a] + offset[k][a]),
+                    angle: angle[k],
+                    velocity: vel,
+                    omega,
+                    axis: *axis,
+                };
+                let last = time.len() - 1;
+                if t < time[0] {
+                    return at(0, [0.0; 3], 0.0);
+                }
+                if t >= time[last] {
+                    return at(last, [0.0; 3], 0.0);
+                }
+                // Segment k holds time[k] <= t < time[k + 1]; times increase strictly.
+                let k = time.partition_point(|&tk| tk <= t) - 1;
+                let span = time[k + 1] - time[k];
+                let s = (t - time[k]) / span;
+                let vel = std::array::from_fn(|a| (offset[k + 1][a] - offset[k][a]) / span);
+                let omega = (angle[k + 1] - angle[k]) / span;
+                RigidPose {
+                    moved_pivot: std::array::from_fn(|a| {
+                        center[a] + offset[k][a] + s * (offset[k + 1][a] - offset[k][a])
+                    }),
+                    angle: angle[k] + s * (angle[k + 1] - angle[k]),
+                    ..at(k, vel, omega)
+                }
+            }
+        }
+    }
+}
+
+impl Axis {
+    /// The two axes of the plane perpendicular to this one, in right-handed order.
+    pub fn plane(self) -> (usize, usize) {
+        match self {
+            Axis::X => (1, 2),
+            Axis::Y => (2, 0),
+            Axis::Z => (0, 1),
+        }
+    }
 }
 
 /// Dynamic viscosity [Pa s] as a function of temperature [K].
@@ -293,5 +462,74 @@ impl Case {
     /// Output directory resolved against the case's directory.
     pub fn output_dir(&self) -> PathBuf {
         self.base_dir.join(&self.output.directory)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn close(a: [f64; 3], b: [f64; 3]) -> bool {
+        (0..3).all(|k| (a[k] - b[k]).abs() < 1e-12)
+    }
+
+    #[test]
+    fn rotation_turns_points_counter_clockwise_about_the_axis() {
+        let m = Motion::Rotation {
+            center: [1.0, 0.0, 0.0],
+            omega: std::f64::consts::FRAC_PI_2,
+            axis: Axis::Z,
+            start: 1.0,
+        };
+        let pose = m.pose(2.0);
+        let x = pose.place([2.0, 0.0, 0.5]);
+        assert!(close(x, [1.0, 1.0, 0.5]), "{x:?}");
+        let (v, a) = pose.velocity_acceleration(x);
+        let w = std::f64::consts::FRAC_PI_2;
+        assert!(close(v, [-w, 0.0, 0.0]), "{v:?}");
+        assert!(close(a, [0.0, -w * w, 0.0]), "{a:?}");
+        // About x in 3D: y goes to z.
+        let m = Motion::Rotation {
+            center: [0.0; 3],
+            omega: std::f64::consts::FRAC_PI_2,
+            axis: Axis::X,
+            start: 0.0,
+        };
+        assert!(close(m.pose(1.0).place([0.0, 1.0, 0.0]), [0.0, 0.0, 1.0]));
+    }
+
+    #[test]
+    fn a_pose_table_interpolates_linearly_and_holds_its_ends() {
+        let m = Motion::Table {
+            center: [1.0, 1.0, 0.0],
+            axis: Axis::Z,
+            time: vec![1.0, 2.0, 4.0],
+            offset: vec![[0.0; 3], [1.0, 0.0, 0.0], [1.0, 2.0, 0.0]],
+            angle: vec![0.0, 0.0, std::f64::consts::PI],
+        };
+        let x0 = [2.0, 1.0, 0.0];
+        // Before the first row and after the last: held, at rest.
+        let before = m.pose(0.0);
+        assert!(close(before.place(x0), x0));
+        assert_eq!(before.velocity_acceleration(x0).0, [0.0; 3]);
+        let after = m.pose(5.0);
+        assert!(
+            close(after.place(x0), [1.0, 3.0, 0.0]),
+            "{:?}",
+            after.place(x0)
+        );
+        assert_eq!(after.omega, 0.0);
+        // Half way through the first segment: translating at 1 m/s.
+        let p = m.pose(1.5);
+        assert!(close(p.place(x0), [2.5, 1.0, 0.0]));
+        assert!(close(p.velocity_acceleration(x0).0, [1.0, 0.0, 0.0]));
+        // Half way through the second: moved up by 1, turned by pi/2, at pi/2 rad/s and 1 m/s up.
+        let p = m.pose(3.0);
+        let x = p.place(x0);
+        assert!(close(x, [2.0, 3.0, 0.0]), "{x:?}");
+        let (v, _) = p.velocity_acceleration(x);
+        let w = std::f64::consts::FRAC_PI_2;
+        assert!(close(v, [-w, 1.0, 0.0]), "{v:?}");
+        assert!(close(p.spin(), [0.0, 0.0, w]));
     }
 }

@@ -314,7 +314,36 @@ pub(super) fn validate(raw: CaseFile, src: &str, origin: &str, base_dir: &Path) 
             }
             (None, _) => super::Viscosity::Constant(0.0),
         };
+        let motion = match (&p.motion, p.kind) {
+            (None, _) => None,
+            (Some(m), PhaseKind::MovingWall) => Some(motion(
+                &r,
+                m,
+                &key("motion"),
+                dimension,
+                simulation.start_time,
+                base_dir,
+            )?),
+            (Some(m), kind) => {
+                return Err(r.at(
+                    span(m),
+                    key("motion"),
+                    format!(
+                        "is set on {} phase {name:?}: only MOVINGWALL phases move",
+                        kind.as_str()
+                    ),
+                ))
+            }
+        };
+        if motion.is_some() && simulation.fluid.is_none() {
+            return Err(r.at(
+                p.motion.as_ref().map(|m| m.span()),
+                key("motion"),
+                "needs simulation.fluid_dynamics = true (walls move with the fluid solver)",
+            ));
+        }
         phases.push(Phase {
+            motion,
             dyn_visc,
             name: name.clone(),
             kind: p.kind,
@@ -694,6 +723,192 @@ fn validate_region(
         shell,
         temp_init,
     })
+}
+
+/// The axis of a rotation: z in 2D (the only one), z by default in 3D.
+fn rotation_axis(
+    r: &Reporter,
+    at: Option<std::ops::Range<usize>>,
+    key: &str,
+    dimension: usize,
+    axis: &Option<AxisName>,
+) -> Result<Axis> {
+    Ok(match (dimension, axis) {
+        (2, None | Some(AxisName::Z)) => Axis::Z,
+        (2, Some(_)) => {
+            return Err(r.at(at, format!("{key}.axis"), "in 2D a rotation is about z"));
+        }
+        (_, Some(AxisName::X)) => Axis::X,
+        (_, Some(AxisName::Y)) => Axis::Y,
+        (_, _) => Axis::Z,
+    })
+}
+
+/// A MOVINGWALL's motion: translation, rotation, or a table of poses.
+fn motion(
+    r: &Reporter,
+    m: &Spanned<super::file::MotionFile>,
+    key: &str,
+    dimension: usize,
+    start: f64,
+    base_dir: &Path,
+) -> Result<super::Motion> {
+    use super::file::MotionFile;
+    use super::Motion;
+    let at = span(m);
+    let vector = |v: &[f64], k: &str| r.vector(&Spanned::new(m.span(), v.to_vec()), k, dimension);
+    Ok(match m.get_ref() {
+        MotionFile::Translation { velocity } => Motion::Translation {
+            velocity: vector(velocity, &format!("{key}.translation.velocity"))?,
+            start,
+        },
+        MotionFile::Rotation { center, rpm, axis } => {
+            if !rpm.is_finite() {
+                return Err(r.at(
+                    at,
+                    format!("{key}.rotation.rpm"),
+                    format!("{rpm} is not a finite speed"),
+                ));
+            }
+            Motion::Rotation {
+                center: vector(center, &format!("{key}.rotation.center"))?,
+                omega: rpm * 2.0 * std::f64::consts::PI / 60.0,
+                axis: rotation_axis(r, at.clone(), &format!("{key}.rotation"), dimension, axis)?,
+                start,
+            }
+        }
+        MotionFile::Table {
+            center,
+            axis,
+            rows,
+            file,
+        } => {
+            let k = format!("{key}.table");
+            let width = dimension + 2;
+            let columns = if dimension == 3 {
+                "t, dx, dy, dz, angle"
+            } else {
+                "t, dx, dy, angle"
+            };
+            let rows: Vec<Vec<f64>> = match (rows, file) {
+                (Some(rows), None) => rows.clone(),
+                (None, Some(f)) => {
+                    read_pose_table(r, at.clone(), &k, &base_dir.join(f), dimension)?
+                }
+                _ => {
+                    return Err(r.at(
+                        at,
+                        k,
+                        format!(
+                            "needs exactly one of rows = [[{columns}], ..] or file = \"poses.csv\""
+                        ),
+                    ))
+                }
+            };
+            if rows.is_empty() {
+                return Err(r.at(
+                    at,
+                    format!("{k}.rows"),
+                    "is empty: expected at least one pose",
+                ));
+            }
+            let (mut time, mut offset, mut angle) = (Vec::new(), Vec::new(), Vec::new());
+            for (n, row) in rows.iter().enumerate() {
+                if row.len() != width {
+                    return Err(r.at(
+                        at,
+                        format!("{k}.rows[{n}]"),
+                        format!("has {} numbers, expected {width}: [{columns}] (time [s], offset of the pivot [m], angle [deg])", row.len()),
+                    ));
+                }
+                if let Some(bad) = row.iter().find(|x| !x.is_finite()) {
+                    return Err(r.at(at, format!("{k}.rows[{n}]"), format!("{bad} is not finite")));
+                }
+                if let Some(&prev) = time.last() {
+                    if row[0] <= prev {
+                        return Err(r.at(
+                            at,
+                            format!("{k}.rows[{n}]"),
+                            format!("time {} s is not after the previous row's {prev} s: times must increase", row[0]),
+                        ));
+                    }
+                }
+                time.push(row[0]);
+                let mut d = [0.0; 3];
+                d[..dimension].copy_from_slice(&row[1..=dimension]);
+                offset.push(d);
+                angle.push(row[width - 1].to_radians());
+            }
+            let center = match center {
+                Some(c) => vector(c, &format!("{k}.center"))?,
+                None => [0.0; 3],
+            };
+            Motion::Table {
+                center,
+                axis: rotation_axis(r, at, &k, dimension, axis)?,
+                time,
+                offset,
+                angle,
+            }
+        }
+    })
+}
+
+/// A pose table from CSV: header `t,dx,dy[,dz],angle`, one pose a row.
+fn read_pose_table(
+    r: &Reporter,
+    at: Option<std::ops::Range<usize>>,
+    key: &str,
+    path: &Path,
+    dimension: usize,
+) -> Result<Vec<Vec<f64>>> {
+    let err = |message: String| {
+        r.at(
+            at.clone(),
+            format!("{key}.file"),
+            format!("{}: {message}", path.display()),
+        )
+    };
+    let mut reader = csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .from_path(path)
+        .map_err(|e| err(e.to_string()))?;
+    let names: &[&str] = if dimension == 3 {
+        &["t", "dx", "dy", "dz", "angle"]
+    } else {
+        &["t", "dx", "dy", "angle"]
+    };
+    let headers = reader.headers().map_err(|e| err(e.to_string()))?.clone();
+    let cols = names
+        .iter()
+        .map(|n| {
+            headers.iter().position(|h| h == *n).ok_or_else(|| {
+                err(format!(
+                    "has no column {n:?}; expected the header {}",
+                    names.join(",")
+                ))
+            })
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let mut rows = Vec::new();
+    for (n, record) in reader.records().enumerate() {
+        let record = record.map_err(|e| err(e.to_string()))?;
+        let row = cols
+            .iter()
+            .map(|&c| {
+                let s = record.get(c).unwrap_or("");
+                s.parse::<f64>().map_err(|_| {
+                    err(format!(
+                        "line {}: {s:?} in column {:?} is not a number",
+                        n + 2,
+                        &headers[c]
+                    ))
+                })
+            })
+            .collect::<Result<Vec<_>>>()?;
+        rows.push(row);
+    }
+    Ok(rows)
 }
 
 #[cfg(test)]

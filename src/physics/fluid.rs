@@ -27,6 +27,26 @@ pub struct WallState {
     pub velocity: Vec<[f64; 3]>,
 }
 
+/// Rigid-body kinematics of moving wall particles (zero for fixed walls and fluid), in the
+/// solver's particle order.
+#[derive(Debug, Clone, Default)]
+pub struct WallMotion {
+    /// Acceleration [m/s^2], for the wall pressure: (g - a_w).
+    pub accel: Vec<[f64; 3]>,
+    /// Angular velocity [rad/s]: the rigid velocity field differs across the kernel support,
+    /// which the no-slip mirror accounts for.
+    pub spin: Vec<[f64; 3]>,
+}
+
+impl WallMotion {
+    fn at(&self, i: usize) -> ([f64; 3], [f64; 3]) {
+        (
+            self.accel.get(i).copied().unwrap_or([0.0; 3]),
+            self.spin.get(i).copied().unwrap_or([0.0; 3]),
+        )
+    }
+}
+
 /// Rates of change from the fluid terms.
 #[derive(Debug, Clone, Default)]
 pub struct FluidRates {
@@ -58,6 +78,14 @@ pub struct Fluid {
     is_fluid: Vec<bool>,
     /// The fluid phase whose equation of state the walls use.
     wall_fluid: usize,
+}
+
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 
 fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
@@ -181,6 +209,7 @@ impl Fluid {
         parts: &Particles,
         cells: &CellList,
         kernel: &dyn Kernel,
+        motion: &WallMotion,
         out: &mut WallState,
     ) {
         let n = parts.len();
@@ -208,7 +237,8 @@ impl Fluid {
                     *v = own;
                     return;
                 }
-                let (mut sw, mut sp, mut srho, mut sv) = (0.0, 0.0, [0.0; 3], [0.0; 3]);
+                let (mut sw, mut sp) = (0.0, 0.0);
+                let (mut srho, mut sv, mut sr) = ([0.0; 3], [0.0; 3], [0.0; 3]);
                 cells.for_each_neighbour(parts, i, |j, r, r2| {
                     if !self.is_fluid(parts.phase[j]) {
                         return;
@@ -219,14 +249,25 @@ impl Fluid {
                     for a in 0..3 {
                         srho[a] += parts.rho[j] * r[a] * w;
                         sv[a] += parts.velocity(j)[a] * w;
+                        sr[a] += r[a] * w;
                     }
                 });
                 if sw > 0.0 {
-                    // Fixed walls do not accelerate: (g - a_w) = g.
-                    *p = (sp + dot(self.gravity, srho)) / sw;
+                    let (aw, spin) = motion.at(i);
+                    let ga = [
+                        self.gravity[0] - aw[0],
+                        self.gravity[1] - aw[1],
+                        self.gravity[2] - aw[2],
+                    ];
+                    *p = (sp + dot(ga, srho)) / sw;
                     *d = self.density_of(self.wall_fluid, *p);
+                    // No-slip in the wall's frame: the fluid velocity relative to the rigid
+                    // field w(x) is mirrored, v = w(x_w) - (mean u_f - mean w(x_f)). Adami's
+                    // 2 w - mean u_f plus spin x (mean x_f - x_w) for a turning wall.
+                    let back = [-sr[0] / sw, -sr[1] / sw, -sr[2] / sw];
+                    let dw = cross(spin, back);
                     for a in 0..3 {
-                        v[a] = 2.0 * own[a] - sv[a] / sw;
+                        v[a] = 2.0 * own[a] - sv[a] / sw + dw[a];
                     }
                 } else {
                     *p = 0.0;
