@@ -358,3 +358,54 @@ fn a_pose_table_drives_a_wall_like_the_motion_it_tabulates() {
         "table and rotation differ by {worst}"
     );
 }
+
+#[test]
+fn thermal_couette_flow_reaches_the_linear_profiles() {
+    // Plates at y = 0 (fixed, T1) and y = H (MOVINGWALL at U along x, T2), x periodic: steady
+    // u = U y / H and T = T1 + (T2 - T1) y / H (no viscous heating in the model). The Peclet
+    // number U H / alpha = 4: the shear carries particles past each other while heat crosses.
+    let (n_across, h, u_wall): (usize, f64, f64) = (20, 0.02, 0.02);
+    let dx = h / n_across as f64;
+    let (t1, t2) = (300.0, 350.0);
+    // rho 1000, cp 1000, k 100: alpha = 1e-4 m^2/s; mu 1 Pa s: nu = 1e-3 m^2/s.
+    let wall = 4.0 * dx;
+    let lx = 10.0 * dx;
+    let src = format!(
+        "[simulation]\ndimension = 2\ndx = {dx}\nend_time = 3.0\nenergy_transport = true\n\
+         fluid_dynamics = true\nref_velocity = {u_wall}\n\
+         [domain]\nlo = [0.0, {lo}]\nhi = [{lx}, {hi}]\nperiodic = [true, false]\n\
+         [[phase]]\nname = \"oil\"\ntype = \"FLUID\"\nrho_0 = 1000.0\ntemp_0 = {t1:?}\nheat_cap = 1000.0\nheat_cond = 100.0\ndyn_visc = 1.0\n\
+         [[phase]]\nname = \"bottom\"\ntype = \"WALL\"\nrho_0 = 1000.0\ntemp_0 = {t1:?}\nheat_cap = 1000.0\nheat_cond = 1.0e5\n\
+         [[phase]]\nname = \"top\"\ntype = \"MOVINGWALL\"\nrho_0 = 1000.0\ntemp_0 = {t2:?}\nheat_cap = 1000.0\nheat_cond = 1.0e5\n\
+         motion = {{ translation = {{ velocity = [{u_wall}, 0.0] }} }}\n\
+         [[region]]\nphase = \"oil\"\nshape = \"box\"\nlo = [0.0, 0.0]\nhi = [{lx}, {h}]\n\
+         [[region]]\nphase = \"bottom\"\nshape = \"box\"\nlo = [0.0, {lo}]\nhi = [{lx}, 0.0]\n\
+         [[region]]\nphase = \"top\"\nshape = \"box\"\nlo = [0.0, {h}]\nhi = [{lx}, {hi}]\n",
+        lo = -wall,
+        hi = h + wall,
+    );
+    let mut s = solver(&src);
+    // 3 s is 7 e-folding times H^2 / (pi^2 alpha) of the slowest thermal transient.
+    let steps = s.advance_to(3.0).unwrap();
+    let p = s.particles();
+    let oil = s.case().phase_index("oil").unwrap() as u16;
+    let (mut worst_t, mut num_u, mut den_u): (f64, f64, f64) = (0.0, 0.0, 0.0);
+    for i in (0..p.len()).filter(|&i| p.phase[i] == oil) {
+        let y = p.y[i];
+        assert!(y > 0.0 && y < h, "particle left the gap: y = {y}");
+        let t_exact = t1 + (t2 - t1) * y / h;
+        worst_t = worst_t.max((p.temp[i] - t_exact).abs() / (t2 - t1));
+        let u_exact = u_wall * y / h;
+        num_u += (p.vx[i] - u_exact).powi(2);
+        den_u += u_exact * u_exact;
+    }
+    let l2_u = (num_u / den_u).sqrt();
+    println!(
+        "thermal couette: {steps} steps, largest |T - T_linear| / (T2 - T1) {:.3}%, relative L2 of u {:.3}%",
+        100.0 * worst_t,
+        100.0 * l2_u
+    );
+    // The issue's bar: 2 % for the temperature.
+    assert!(worst_t < 0.02, "{worst_t}");
+    assert!(l2_u < 0.03, "{l2_u}");
+}
