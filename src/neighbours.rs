@@ -1,6 +1,8 @@
 //! Cell-list neighbour search with periodic axes, and the spatial sort that puts particles of
 //! one cell next to each other in memory.
 
+use rayon::prelude::*;
+
 use crate::case::Domain;
 use crate::particles::Particles;
 
@@ -16,8 +18,18 @@ pub struct CellList {
     radius: f64,
     /// Particles of cell `c` are `start[c]..start[c + 1]` (after [`CellList::sort`]).
     start: Vec<u32>,
-    /// Distinct neighbour cell coordinates per axis, for each cell coordinate on that axis.
-    around: [Vec<Vec<usize>>; 3],
+    /// Distinct neighbour cell coordinates per axis, for each cell coordinate on that axis,
+    /// with the periodic image shift to add to a position in that cell.
+    around: [Vec<Vec<(usize, f64)>>; 3],
+    /// Whether the per-cell shifts give the minimum image (at least 3 cells on every periodic
+    /// axis); otherwise each pair is wrapped on its own.
+    shifts_exact: bool,
+    /// Whether [`CellList::sort`] also records each particle's neighbours (moving cases,
+    /// where several passes a step would otherwise search the cells again).
+    keep_list: bool,
+    /// Neighbours of particle `i`: `list[offsets[i]..offsets[i + 1]]` (when kept).
+    offsets: Vec<u32>,
+    list: Vec<u32>,
 }
 
 impl CellList {
@@ -35,18 +47,20 @@ impl CellList {
         let around = std::array::from_fn(|a| {
             (0..n[a])
                 .map(|c| {
-                    let mut cs: Vec<usize> = Vec::with_capacity(3);
+                    let mut cs: Vec<(usize, f64)> = Vec::with_capacity(3);
                     for off in [-1i64, 0, 1] {
                         let k = c as i64 + off;
-                        let k = if domain.periodic[a] {
-                            k.rem_euclid(n[a] as i64)
+                        let (k, shift) = if domain.periodic[a] {
+                            let w = k.rem_euclid(n[a] as i64);
+                            // A cell reached across the boundary is seen one period away.
+                            (w, ((k - w) / n[a] as i64) as f64 * length[a])
                         } else if k < 0 || k >= n[a] as i64 {
                             continue;
                         } else {
-                            k
-                        } as usize;
-                        if !cs.contains(&k) {
-                            cs.push(k);
+                            (k, 0.0)
+                        };
+                        if !cs.iter().any(|&(q, _)| q == k as usize) {
+                            cs.push((k as usize, shift));
                         }
                     }
                     cs
@@ -63,6 +77,10 @@ impl CellList {
             radius,
             start: Vec::new(),
             around,
+            shifts_exact: (0..dim).all(|a| !domain.periodic[a] || n[a] >= 3),
+            keep_list: false,
+            offsets: Vec::new(),
+            list: Vec::new(),
         }
     }
 
@@ -87,15 +105,65 @@ impl CellList {
         let cells: Vec<usize> = (0..parts.len())
             .map(|i| self.cell_of(parts.position(i)))
             .collect();
-        let mut order: Vec<usize> = (0..parts.len()).collect();
-        order.sort_by_key(|&i| cells[i]);
-        parts.permute(&order);
-        self.start = vec![0; ncells + 1];
+        self.start.clear();
+        self.start.resize(ncells + 1, 0);
         for &c in &cells {
             self.start[c + 1] += 1;
         }
         for c in 0..ncells {
             self.start[c + 1] += self.start[c];
+        }
+        // Moving particles seldom change cells from one step to the next: most re-sorts find
+        // the order as it is and move nothing.
+        if !cells.windows(2).all(|w| w[0] <= w[1]) {
+            // Counting sort, stable: particles keep their order within a cell.
+            let mut next: Vec<u32> = self.start[..ncells].to_vec();
+            let mut order = vec![0usize; parts.len()];
+            for (i, &c) in cells.iter().enumerate() {
+                order[next[c] as usize] = i;
+                next[c] += 1;
+            }
+            parts.permute(&order);
+        }
+        self.offsets.clear();
+        self.list.clear();
+        if self.keep_list && self.shifts_exact {
+            self.build_list(parts);
+        }
+    }
+
+    /// Keep a neighbour list from each sort (see [`CellList::for_each_neighbour`]).
+    pub fn keep_list(&mut self, keep: bool) {
+        self.keep_list = keep;
+    }
+
+    /// Records every particle's neighbours within the radius, in parallel by chunks.
+    fn build_list(&mut self, parts: &Particles) {
+        const CHUNK: usize = 1024;
+        let n = parts.len();
+        let chunks: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                let range = c * CHUNK..((c + 1) * CHUNK).min(n);
+                let mut counts = Vec::with_capacity(range.len());
+                let mut js = Vec::new();
+                for i in range {
+                    let before = js.len();
+                    self.search(parts, i, |j, _, _| js.push(j as u32));
+                    counts.push((js.len() - before) as u32);
+                }
+                (counts, js)
+            })
+            .collect();
+        self.offsets.reserve(n + 1);
+        self.offsets.push(0);
+        let mut at = 0u32;
+        for (counts, js) in &chunks {
+            for &k in counts {
+                at += k;
+                self.offsets.push(at);
+            }
+            self.list.extend_from_slice(js);
         }
     }
 
@@ -113,7 +181,8 @@ impl CellList {
     }
 
     /// Calls `f(j, r_ij, |r_ij|^2)` for every particle `j != i` closer than the radius.
-    /// Requires [`CellList::sort`] to have been called on these particles.
+    /// Requires [`CellList::sort`] to have been called on these particles (and, with a kept
+    /// list, no particle to have moved since).
     #[inline]
     pub fn for_each_neighbour(
         &self,
@@ -121,6 +190,35 @@ impl CellList {
         i: usize,
         mut f: impl FnMut(usize, [f64; 3], f64),
     ) {
+        if self.offsets.is_empty() {
+            return self.search(parts, i, f);
+        }
+        let r2max = self.radius * self.radius;
+        let p = parts.position(i);
+        for &j in &self.list[self.offsets[i] as usize..self.offsets[i + 1] as usize] {
+            let j = j as usize;
+            let mut d = [p[0] - parts.x[j], p[1] - parts.y[j], p[2] - parts.z[j]];
+            // The list exists only with 3 or more cells on periodic axes: radius < L / 2.
+            for (a, da) in d.iter_mut().enumerate().take(self.dim) {
+                if self.periodic[a] {
+                    let half = 0.5 * self.length[a];
+                    if *da > half {
+                        *da -= self.length[a];
+                    } else if *da < -half {
+                        *da += self.length[a];
+                    }
+                }
+            }
+            let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+            if r2 < r2max {
+                f(j, d, r2);
+            }
+        }
+    }
+
+    /// The cell search behind [`CellList::for_each_neighbour`].
+    #[inline]
+    fn search(&self, parts: &Particles, i: usize, mut f: impl FnMut(usize, [f64; 3], f64)) {
         let p = parts.position(i);
         let r2max = self.radius * self.radius;
         let c = [
@@ -128,16 +226,22 @@ impl CellList {
             self.coord(1, p[1]),
             self.coord(2, p[2]),
         ];
-        for &cz in &self.around[2][c[2]] {
-            for &cy in &self.around[1][c[1]] {
-                for &cx in &self.around[0][c[0]] {
+        for &(cz, sz) in &self.around[2][c[2]] {
+            for &(cy, sy) in &self.around[1][c[1]] {
+                for &(cx, sx) in &self.around[0][c[0]] {
                     let cell = cx + self.n[0] * (cy + self.n[1] * cz);
                     let range = self.start[cell] as usize..self.start[cell + 1] as usize;
+                    // p - (q + shift), the shift taking q to its image next to p.
+                    let (px, py, pz) = (p[0] - sx, p[1] - sy, p[2] - sz);
                     for j in range {
                         if j == i {
                             continue;
                         }
-                        let d = self.displacement(p, parts.position(j));
+                        let d = if self.shifts_exact {
+                            [px - parts.x[j], py - parts.y[j], pz - parts.z[j]]
+                        } else {
+                            self.displacement(p, parts.position(j))
+                        };
                         let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
                         if r2 < r2max {
                             f(j, d, r2);
@@ -149,7 +253,7 @@ impl CellList {
     }
 
     pub fn bytes(&self) -> usize {
-        self.start.capacity() * 4
+        (self.start.capacity() + self.offsets.capacity() + self.list.capacity()) * 4
     }
 }
 
@@ -184,9 +288,28 @@ mod tests {
         let radius = 0.26;
         let mut cells = CellList::new(&domain, 2, radius);
         cells.sort(&mut parts);
+        let mut listed = cells.clone();
+        listed.keep_list(true);
+        listed.sort(&mut parts.clone());
+        assert!(!listed.list.is_empty());
         for i in 0..parts.len() {
             let mut found: Vec<usize> = Vec::new();
             cells.for_each_neighbour(&parts, i, |j, _, _| found.push(j));
+            // The kept list gives the same neighbours and displacements.
+            let mut from_list: Vec<(usize, [f64; 3])> = Vec::new();
+            listed.for_each_neighbour(&parts, i, |j, d, _| from_list.push((j, d)));
+            let mut from_cells: Vec<(usize, [f64; 3])> = Vec::new();
+            cells.for_each_neighbour(&parts, i, |j, d, _| from_cells.push((j, d)));
+            from_list.sort_by_key(|e| e.0);
+            from_cells.sort_by_key(|e| e.0);
+            assert_eq!(from_list.len(), from_cells.len());
+            for (a, b) in from_list.iter().zip(&from_cells) {
+                assert_eq!(a.0, b.0);
+                assert!(
+                    (0..3).all(|k| (a.1[k] - b.1[k]).abs() < 1e-12),
+                    "{a:?} {b:?}"
+                );
+            }
             found.sort();
             let mut brute: Vec<usize> = (0..parts.len())
                 .filter(|&j| {

@@ -98,6 +98,8 @@ pub struct Solver {
     wall_motion: WallMotion,
     /// Time the moving walls were last placed at.
     wall_time: f64,
+    /// Particle shifting directions (scratch, reused every step).
+    shift: Vec<[f64; 3]>,
 }
 
 /// Positions, velocities and densities of moving particles, in the solver's particle order
@@ -144,6 +146,8 @@ impl Solver {
         let h = sim.h();
         let kernel = kernel::make(sim.kernel, h, sim.dimension);
         let mut cells = CellList::new(&case.domain, sim.dimension, kernel.support());
+        // Moving cases search neighbours in several passes a step: keep a list per sort.
+        cells.keep_list(sim.fluid.is_some());
         cells.sort(&mut parts);
         let mut s = Solver {
             time: sim.start_time,
@@ -167,6 +171,7 @@ impl Solver {
             initial_positions: Vec::new(),
             wall_motion: WallMotion::default(),
             wall_time: 0.0,
+            shift: Vec::new(),
             case,
         };
         if s.fluid.is_some() {
@@ -289,6 +294,17 @@ impl Solver {
             }
         };
         kick(&mut self.parts, &self.fluid_rates);
+        // Shifting from the positions at the start of the step (so a restored state, whose
+        // neighbours are rebuilt from its positions, continues bit for bit).
+        let shift_scale = fluid.shifting * self.case.simulation.h() * dt;
+        if shift_scale > 0.0 {
+            fluid.shifting_direction(
+                &self.parts,
+                &self.cells,
+                self.kernel.as_ref(),
+                &mut self.shift,
+            );
+        }
         let dom = &self.case.domain;
         let p = &mut self.parts;
         for i in 0..p.len() {
@@ -298,6 +314,14 @@ impl Solver {
             p.x[i] += dt * p.vx[i];
             p.y[i] += dt * p.vy[i];
             p.z[i] += dt * p.vz[i];
+            if shift_scale > 0.0 {
+                let v = p.velocity(i);
+                let s = shift_scale * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+                let d = self.shift[i];
+                p.x[i] += s * d[0];
+                p.y[i] += s * d[1];
+                p.z[i] += s * d[2];
+            }
             p.x[i] = dom.wrap(0, p.x[i]);
             p.y[i] = dom.wrap(1, p.y[i]);
             p.z[i] = dom.wrap(2, p.z[i]);
@@ -524,9 +548,11 @@ impl Solver {
                     if v.iter().any(|x| !x.is_finite()) {
                         return Some("a non-finite velocity".into());
                     }
-                    // A weakly-compressible fluid compressed or expanded by a fifth is broken.
+                    // A weakly-compressible fluid compressed or expanded by 30 % is broken (a
+                    // splash sheds free-surface particles whose density drops by 20 % and more,
+                    // which a tighter bound would stop; DualSPHysics uses the same 30 %).
                     let ratio = p.rho[i] / self.case.phases[p.phase[i] as usize].rho_0;
-                    if !ratio.is_finite() || !(0.8..=1.2).contains(&ratio) {
+                    if !ratio.is_finite() || !(0.7..=1.3).contains(&ratio) {
                         return Some(format!(
                             "density {:.6e} kg/m^3 ({:+.1} % from rho_0)",
                             p.rho[i],

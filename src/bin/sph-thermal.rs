@@ -312,19 +312,27 @@ fn bench(mut cases: Vec<PathBuf>, steps: Option<u64>) -> Result<()> {
                 let mut solver = Solver::new(case.clone())?;
                 let n = solver.particles().len();
                 let pairs = solver.conduction().pairs();
-                let dt = solver.dt_max();
+                // A moving case takes its stable step anew each step, as a run does.
+                let step = |s: &mut Solver| {
+                    let dt = if s.is_moving() {
+                        s.stable_step()
+                    } else {
+                        s.dt_max()
+                    };
+                    s.step(dt);
+                };
                 let steps = steps.unwrap_or_else(|| {
                     // Calibrate on a few steps (not reported) so the timed loop lasts ~1 s.
                     let t = Instant::now();
                     for _ in 0..3 {
-                        solver.step(dt);
+                        step(&mut solver);
                     }
                     let per_step = t.elapsed().as_secs_f64() / 3.0;
                     ((1.0 / per_step.max(1e-9)) as u64).clamp(5, 100_000)
                 });
                 let t0 = Instant::now();
                 for _ in 0..steps {
-                    solver.step(dt);
+                    step(&mut solver);
                 }
                 let secs = t0.elapsed().as_secs_f64();
                 let peak = PEAK.load(Ordering::Relaxed) - base;

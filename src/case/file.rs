@@ -49,6 +49,10 @@ pub struct SimulationFile {
     pub ref_velocity: Option<Spanned<f64>>,
     #[serde(default)]
     pub density_diffusion: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub artificial_viscosity: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub particle_shifting: Option<Spanned<f64>>,
 }
 
 #[derive(Debug, Deserialize)]

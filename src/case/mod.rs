@@ -65,6 +65,10 @@ pub enum Field {
     HeatCond,
     /// Specific heat capacity [J/kg/K].
     HeatCap,
+    /// Velocity [m/s] (a vector; fluid dynamics only).
+    Velocity,
+    /// Pressure [Pa] (fluid dynamics only; extrapolated at walls).
+    Pressure,
 }
 
 impl Field {
@@ -76,12 +80,19 @@ impl Field {
             Field::Mass => "mass",
             Field::HeatCond => "heat_cond",
             Field::HeatCap => "heat_cap",
+            Field::Velocity => "velocity",
+            Field::Pressure => "pressure",
         }
     }
 
     /// Fields that exist only when the energy equation is solved.
     pub fn is_thermal(self) -> bool {
         matches!(self, Field::Temperature | Field::TemperatureRate)
+    }
+
+    /// Fields that exist only when the fluid moves.
+    pub fn is_dynamic(self) -> bool {
+        matches!(self, Field::Velocity | Field::Pressure)
     }
 }
 
@@ -116,6 +127,10 @@ pub struct FluidParams {
     pub sound_speed: f64,
     /// delta of the density diffusion term (delta-SPH).
     pub density_diffusion: f64,
+    /// alpha of Monaghan's artificial viscosity (0: off).
+    pub artificial_viscosity: f64,
+    /// A of the particle shifting `dr = -A h |v| dt grad C` (0: off).
+    pub particle_shifting: f64,
 }
 
 impl Simulation {

@@ -155,24 +155,39 @@ pub(super) fn validate(raw: CaseFile, src: &str, origin: &str, base_dir: &Path) 
                 ))
             }
         };
-        let density_diffusion = match &s.density_diffusion {
-            Some(d) => {
-                let v = *d.get_ref();
-                if !(0.0..=1.0).contains(&v) {
-                    return Err(r.at(
-                        span(d),
-                        "simulation.density_diffusion",
-                        format!("{v} is outside 0 ..= 1 (delta-SPH uses about 0.1)"),
-                    ));
-                }
-                v
+        let within = |v: &Option<Spanned<f64>>, key: &str, hi: f64, hint: &str, default: f64| {
+            let Some(d) = v else { return Ok(default) };
+            let x = *d.get_ref();
+            if (0.0..=hi).contains(&x) {
+                Ok(x)
+            } else {
+                Err(r.at(span(d), key, format!("{x} is outside 0 ..= {hi} ({hint})")))
             }
-            None => 0.1,
         };
         Some(super::FluidParams {
             gravity,
             sound_speed,
-            density_diffusion,
+            density_diffusion: within(
+                &s.density_diffusion,
+                "simulation.density_diffusion",
+                1.0,
+                "delta-SPH uses about 0.1",
+                0.1,
+            )?,
+            artificial_viscosity: within(
+                &s.artificial_viscosity,
+                "simulation.artificial_viscosity",
+                1.0,
+                "Monaghan's alpha; free-surface flows use 0.01 to 0.1",
+                0.0,
+            )?,
+            particle_shifting: within(
+                &s.particle_shifting,
+                "simulation.particle_shifting",
+                10.0,
+                "A of dr = -A h |v| dt grad C; about 2 is usual",
+                0.0,
+            )?,
         })
     } else {
         for (key, present) in [
@@ -188,6 +203,14 @@ pub(super) fn validate(raw: CaseFile, src: &str, origin: &str, base_dir: &Path) 
             (
                 "simulation.density_diffusion",
                 s.density_diffusion.as_ref().map(|g| g.span()),
+            ),
+            (
+                "simulation.artificial_viscosity",
+                s.artificial_viscosity.as_ref().map(|g| g.span()),
+            ),
+            (
+                "simulation.particle_shifting",
+                s.particle_shifting.as_ref().map(|g| g.span()),
             ),
         ] {
             if present.is_some() {
@@ -413,6 +436,18 @@ fn validate_output(
                         "output.fields",
                         format!(
                             "asks for \"{}\" but simulation.energy_transport = false: set energy_transport = true to solve the energy equation, or remove the field",
+                            bad.name()
+                        ),
+                    ));
+                }
+            }
+            if let Some(bad) = f.get_ref().iter().find(|f| f.is_dynamic()) {
+                if sim.fluid.is_none() {
+                    return Err(r.at(
+                        span(f),
+                        "output.fields",
+                        format!(
+                            "asks for \"{}\" but simulation.fluid_dynamics = false: the fluid is at rest (set fluid_dynamics = true, or remove the field)",
                             bad.name()
                         ),
                     ));

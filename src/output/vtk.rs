@@ -94,6 +94,12 @@ pub fn write_vtu(path: &Path, parts: &Particles, fields: &[Field]) -> io::Result
                 Field::Mass => &parts.mass,
                 Field::HeatCond => &parts.heat_cond,
                 Field::HeatCap => &parts.heat_cap,
+                Field::Pressure => &parts.pressure,
+                Field::Velocity => {
+                    let v = f64_bytes((0..n).flat_map(|i| parts.velocity(i)));
+                    data_array(&mut w, f.name(), "Float64", 3, &v)?;
+                    continue;
+                }
             };
             data_array(
                 &mut w,

@@ -65,6 +65,10 @@ impl FluidRates {
 pub struct Fluid {
     pub c0: f64,
     delta: f64,
+    /// Monaghan's artificial viscosity alpha (0: off).
+    alpha: f64,
+    /// Particle shifting coefficient A (0: off).
+    pub shifting: f64,
     pub gravity: [f64; 3],
     eta2: f64,
     h: f64,
@@ -88,6 +92,18 @@ fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     ]
 }
 
+/// `(1 + x)^(1/7) - 1`, the relative density change of the Tait equation over a pressure
+/// step `x B`. Across one kernel support x = rho g r / B is of order 1e-3 or less, where a
+/// four-term series is exact to 1e-12 (relative) and several times cheaper than `powf`,
+/// which this pair term would otherwise call for every pair.
+fn hydrostatic_ratio(x: f64) -> f64 {
+    if x.abs() < 1e-3 {
+        x * (1.0 / 7.0 + x * (-3.0 / 49.0 + x * (13.0 / 343.0 + x * (-65.0 / 2401.0))))
+    } else {
+        (1.0 + x).max(1e-6).powf(1.0 / GAMMA) - 1.0
+    }
+}
+
 fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
@@ -108,6 +124,8 @@ impl Fluid {
         Some(Fluid {
             c0,
             delta: params.density_diffusion,
+            alpha: params.artificial_viscosity,
+            shifting: params.particle_shifting,
             gravity: params.gravity,
             eta2: (case.simulation.eta_factor * h).powi(2),
             h,
@@ -259,7 +277,9 @@ impl Fluid {
                         self.gravity[1] - aw[1],
                         self.gravity[2] - aw[2],
                     ];
-                    *p = (sp + dot(ga, srho)) / sw;
+                    // Clamped at zero: a wall under suction would pull free-surface fluid
+                    // into it (Adami et al. note the same for free-surface flows).
+                    *p = ((sp + dot(ga, srho)) / sw).max(0.0);
                     *d = self.density_of(self.wall_fluid, *p);
                     // No-slip in the wall's frame: the fluid velocity relative to the rigid
                     // field w(x) is mirrored, v = w(x_w) - (mean u_f - mean w(x_f)). Adami's
@@ -277,6 +297,43 @@ impl Fluid {
             });
     }
 
+    /// Particle shifting displacement per unit of `A h |v| dt`: `-grad C` for fluid particles
+    /// whose kernel sum `C = sum_j V_j W_ij` shows a full support (C >= 0.95), zero near a free
+    /// surface (where shifting would pull particles out of the fluid) and for walls.
+    pub fn shifting_direction(
+        &self,
+        parts: &Particles,
+        cells: &CellList,
+        kernel: &dyn Kernel,
+        out: &mut Vec<[f64; 3]>,
+    ) {
+        out.resize(parts.len(), [0.0; 3]);
+        let w0 = kernel.w(0.0);
+        out.par_iter_mut().enumerate().for_each(|(i, dir)| {
+            *dir = [0.0; 3];
+            if !self.is_fluid(parts.phase[i]) {
+                return;
+            }
+            let mut c = parts.volume(i) * w0;
+            let mut grad = [0.0; 3];
+            cells.for_each_neighbour(parts, i, |j, r, r2| {
+                let dist = r2.sqrt();
+                if dist == 0.0 {
+                    return;
+                }
+                let vol = parts.volume(j);
+                c += vol * kernel.w(dist);
+                let g = vol * kernel.dw_dr(dist) / dist;
+                for k in 0..3 {
+                    grad[k] += g * r[k];
+                }
+            });
+            if c >= 0.95 {
+                *dir = [-grad[0], -grad[1], -grad[2]];
+            }
+        });
+    }
+
     /// Acceleration and density rate of every fluid particle (zero for walls).
     pub fn rates(
         &self,
@@ -288,6 +345,7 @@ impl Fluid {
     ) {
         out.resize(parts.len());
         let dh = self.delta * self.h * self.c0;
+        let av = self.alpha * self.h * self.c0;
         out.accel
             .par_iter_mut()
             .zip(out.drho.par_iter_mut())
@@ -327,11 +385,7 @@ impl Fluid {
                         // Density diffusion (delta-SPH) minus its hydrostatic part, so a
                         // column at rest under gravity stays at rest.
                         let r_ji = [-r[0], -r[1], -r[2]];
-                        let hydro = rho0
-                            * ((1.0 + rho0 * dot(self.gravity, r_ji) / b)
-                                .max(1e-6)
-                                .powf(1.0 / GAMMA)
-                                - 1.0);
+                        let hydro = rho0 * hydrostatic_ratio(rho0 * dot(self.gravity, r_ji) / b);
                         let psi = 2.0 * ((parts.rho[j] - rho_i) - hydro) / r2;
                         d += dh * vol_j * psi * dot(r_ji, grad);
                     }
@@ -347,8 +401,18 @@ impl Fluid {
                     let vij_visc = [v_i[0] - vt[0], v_i[1] - vt[1], v_i[2] - vt[2]];
                     let visc = self.laplacian_scale * vol_j * (mu_i + mu_j) * dwdr * dist
                         / (rho_i * (r2 + self.eta2));
+                    // Monaghan's artificial viscosity, on approaching pairs only:
+                    // -m_j Pi_ij grad W, Pi_ij = -alpha c0 h (v_ij . r_ij) / (rho_ij (r^2 + eta^2)).
+                    let vr = dot(vij_visc, r);
+                    let art = if av > 0.0 && vr < 0.0 {
+                        let rho_j = wall.density[j];
+                        let rho_mean = 0.5 * (rho_i + rho_j);
+                        vol_j * rho_j * av * vr / (rho_mean * (r2 + self.eta2))
+                    } else {
+                        0.0
+                    };
                     for k in 0..3 {
-                        a[k] += pterm * grad[k] + visc * vij_visc[k];
+                        a[k] += (pterm + art) * grad[k] + visc * vij_visc[k];
                     }
                 });
                 for (ak, gk) in a.iter_mut().zip(self.gravity) {
@@ -357,5 +421,21 @@ impl Fluid {
                 *acc = a;
                 *drho = d;
             });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn hydrostatic_series_matches_the_power() {
+        for x in [-9.9e-4, -1e-5, 0.0, 3e-7, 5e-4, 9.99e-4, 2e-3, -0.5] {
+            // The power is itself off by the rounding of `1 + x` (1.1e-16), hence the floor.
+            let exact = (1.0f64 + x).powf(1.0 / 7.0) - 1.0;
+            let got = super::hydrostatic_ratio(x);
+            assert!(
+                (got - exact).abs() <= 1e-12 * exact.abs() + 1e-16,
+                "{x}: {got} vs {exact}"
+            );
+        }
     }
 }
