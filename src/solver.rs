@@ -32,6 +32,8 @@ pub enum SolverError {
         "phase {0:?} is not a wall with evolve_temp = true: only evolving walls take a heat source"
     )]
     NotAnEvolvingWall(String),
+    #[error("phase {0:?} is not a FLUID phase")]
+    NotAFluid(String),
     #[error("heat source {value} W for phase {name:?} is not a finite number")]
     BadHeatSource { name: String, value: f64 },
     #[error("state has {particles} particles, this case has {expected}")]
@@ -341,6 +343,11 @@ impl Solver {
                 self.parts.rho[i] += half * self.fluid_rates.drho[i];
             }
         }
+    }
+
+    /// Speed of sound of the moving fluid [m/s] (0 when the fluid is at rest).
+    pub fn sound_speed(&self) -> f64 {
+        self.fluid.as_ref().map_or(0.0, |f| f.c0)
     }
 
     /// Whether the fluid moves (fluid dynamics on).
@@ -664,6 +671,38 @@ impl Solver {
             }
         }
         Ok(())
+    }
+
+    /// Sets the temperature of the particles of FLUID phase `name` that `inside` selects by
+    /// position, and returns how many it set: an inflow condition for a periodic channel
+    /// (fluid re-entering through a zone held at the inlet temperature), or a scripted state.
+    pub fn set_fluid_temperature_where(
+        &mut self,
+        name: &str,
+        value: f64,
+        mut inside: impl FnMut([f64; 3]) -> bool,
+    ) -> Result<usize, SolverError> {
+        let pi = self
+            .case
+            .phase_index(name)
+            .ok_or_else(|| SolverError::UnknownPhase(name.to_string()))?;
+        if self.case.phases[pi].kind != PhaseKind::Fluid {
+            return Err(SolverError::NotAFluid(name.to_string()));
+        }
+        if !(value.is_finite() && value > 0.0) {
+            return Err(SolverError::BadTemperature {
+                name: name.to_string(),
+                value,
+            });
+        }
+        let mut count = 0;
+        for i in 0..self.parts.len() {
+            if self.parts.phase[i] as usize == pi && inside(self.parts.position(i)) {
+                self.parts.temp[i] = value;
+                count += 1;
+            }
+        }
+        Ok(count)
     }
 
     /// Sets the heat generated inside an evolving wall phase [W] (copper losses, say), spread

@@ -197,6 +197,16 @@ fn check(path: &Path, iterations: usize) -> Result<()> {
             );
         }
     }
+    if solver.is_moving() {
+        // The fluid's bounds (acoustic, viscous, body force) change with the flow; at the
+        // start, at rest, this is the step the run begins with.
+        let dt = solver.stable_step();
+        println!(
+            "moving fluid: first step {dt:.6e} s (acoustic, viscous, body-force and thermal bounds; c0 = {:.4} m/s), about {:.0} steps to the end time at that step",
+            solver.sound_speed(),
+            (sim.end_time - sim.start_time) / dt
+        );
+    }
     println!(
         "memory: {:.1} MiB ({:.0} bytes per particle)",
         info.bytes as f64 / (1 << 20) as f64,
