@@ -17,14 +17,17 @@ struct Fixture {
 
 fn fixture() -> Fixture {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let text = std::fs::read_to_string(root.join("examples/emotor_cooling.toml")).unwrap();
+    fixture_of(&std::fs::read_to_string(root.join("examples/emotor_cooling.toml")).unwrap())
+}
+
+fn fixture_of(text: &str) -> Fixture {
     let dir = tempfile::tempdir().unwrap();
     let res = dir.path().join("resources");
     std::fs::create_dir(&res).unwrap();
     std::fs::write(res.join("case.toml"), &text).unwrap();
     Fixture {
         resources: CString::new(format!("file://{}", res.display())).unwrap(),
-        guid: CString::new(guid(&text)).unwrap(),
+        guid: CString::new(guid(text)).unwrap(),
         _dir: dir,
     }
 }
@@ -231,4 +234,117 @@ fn every_cosimulation_function_is_exported() {
         );
     }
     assert_eq!(FUNCTIONS.len(), 34);
+}
+
+/// A small moving case: oil between a turning, evolving rotor and a fixed stator at 350 K.
+const MOVING: &str = r#"
+[simulation]
+dimension = 2
+dx = 0.002
+end_time = 10.0
+energy_transport = true
+fluid_dynamics = true
+ref_velocity = 0.05
+
+[domain]
+lo = [-0.03, -0.03]
+hi = [0.03, 0.03]
+
+[[phase]]
+name = "oil"
+type = "FLUID"
+rho_0 = 850.0
+temp_0 = 320.0
+heat_cap = 2000.0
+heat_cond = 0.13
+dyn_visc = 0.5
+
+[[phase]]
+name = "rotor"
+type = "MOVINGWALL"
+rho_0 = 7850.0
+temp_0 = 320.0
+heat_cap = 470.0
+heat_cond = 45.0
+evolve_temp = true
+motion = { rotation = { center = [0.0, 0.0], rpm = 10.0 } }
+
+[[phase]]
+name = "stator"
+type = "WALL"
+rho_0 = 7850.0
+temp_0 = 350.0
+heat_cap = 470.0
+heat_cond = 45.0
+
+[[region]]
+phase = "oil"
+shape = "cylinder"
+center = [0.0, 0.0]
+radius = 0.02
+
+[[region]]
+phase = "stator"
+shape = "cylinder"
+center = [0.0, 0.0]
+radius = 0.026
+shell = 3
+
+[[region]]
+phase = "rotor"
+shape = "cylinder"
+center = [0.0, 0.0]
+radius = 0.01
+"#;
+
+#[test]
+fn a_moving_case_steps_and_rolls_back_as_an_fmu() {
+    let f = fixture_of(MOVING);
+    unsafe {
+        let c = instantiate(&f, FMI2_CO_SIMULATION, &f.guid);
+        assert!(!c.is_null());
+        assert_eq!(fmi2EnterInitializationMode(c), fmi2OK);
+        assert_eq!(fmi2ExitInitializationMode(c), fmi2OK);
+        assert_eq!(fmi2DoStep(c, 0.0, 0.05, 0), fmi2OK);
+        let mut state: fmi2FMUstate = ptr::null_mut();
+        assert_eq!(fmi2GetFMUstate(c, &mut state), fmi2OK);
+        let mut size = 0usize;
+        assert_eq!(fmi2SerializedFMUstateSize(c, state, &mut size), fmi2OK);
+        let mut buf = vec![0 as fmi2Byte; size];
+        assert_eq!(
+            fmi2SerializeFMUstate(c, state, buf.as_mut_ptr(), size),
+            fmi2OK
+        );
+        let mut back: fmi2FMUstate = ptr::null_mut();
+        assert_eq!(
+            fmi2DeSerializeFMUstate(c, buf.as_ptr(), size, &mut back),
+            fmi2OK
+        );
+        // The stator's heat flow and the rotor's mean temperature, by name.
+        let case = sph_thermal::Case::from_toml(MOVING, "case.toml", Path::new(".")).unwrap();
+        let vars = sph_thermal::fmi2::variables::variables(&case);
+        let vr_of = |name: &str| -> u32 {
+            vars.iter()
+                .find(|v| v.name == name)
+                .unwrap_or_else(|| panic!("no variable {name}"))
+                .vr
+        };
+        let vrs = [vr_of("stator.Q"), vr_of("rotor.T")];
+        let read = |c| {
+            let mut out = [0.0; 2];
+            assert_eq!(fmi2GetReal(c, vrs.as_ptr(), 2, out.as_mut_ptr()), fmi2OK);
+            out
+        };
+        assert_eq!(fmi2DoStep(c, 0.05, 0.05, 0), fmi2OK);
+        let after = read(c);
+        // Heat flows from the hot stator into the oil.
+        assert!(after[0] > 0.0, "{after:?}");
+        assert_eq!(fmi2SetFMUstate(c, back), fmi2OK);
+        assert_eq!(fmi2DoStep(c, 0.05, 0.05, 0), fmi2OK);
+        let again = read(c);
+        assert_eq!(after.map(f64::to_bits), again.map(f64::to_bits));
+        assert_eq!(fmi2FreeFMUstate(c, &mut state), fmi2OK);
+        assert_eq!(fmi2FreeFMUstate(c, &mut back), fmi2OK);
+        fmi2FreeInstance(c);
+    }
 }
