@@ -44,15 +44,18 @@ def main() -> None:
     back = housing & (pts[:, 1] < pts[:, 1].min() + 0.5e-3)
     ax.scatter(pts[back, 0], pts[back, 2], s=2, c="0.85", marker="s")
     ax.scatter(pts[disk, 0], pts[disk, 2], s=4, c="0.45")
-    sc = ax.scatter(pts[oil, 0], pts[oil, 2], s=6, c=temp[oil], cmap="inferno", vmin=320, vmax=345)
+    # Heat has reached only the oil next to the walls in a fraction of a second: colour the
+    # range that exists.
+    hot = float(np.percentile(temp[oil], 99.5))
+    sc = ax.scatter(pts[oil, 0], pts[oil, 2], s=6, c=temp[oil], cmap="inferno", vmin=temp[oil].min(), vmax=hot)
     fig.colorbar(sc, ax=ax, label="oil temperature [K]")
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("z [m]")
-    ax.set_title(f"oil flung by the disk (300 rpm), t = {t_snap:.2f} s")
+    ax.set_title(f"oil flung by the disk (600 rpm), side view, t = {t_snap:.3f} s")
 
     bx.plot(t, q_housing, label="housing (360 K, fixed): heat out of the wall")
-    bx.plot(t, -q_disk, label="disk (evolving): heat into the disk")
+    bx.plot(t, q_disk, label="disk (390 K at start, evolving): heat out of the disk")
     bx.set_xlabel("t [s]")
     bx.set_ylabel("Q [W]")
     bx.grid(alpha=0.3)
@@ -61,7 +64,10 @@ def main() -> None:
     fig.tight_layout()
     dest = ROOT / "docs/img/gear_splash.png"
     fig.savefig(dest, dpi=110)
-    print(f"wrote {dest}; snapshot at t = {t_snap:.3f} s, housing Q at the end {q_housing[-1]:.2f} W")
+    print(
+        f"wrote {dest}; snapshot at t = {t_snap:.3f} s; at the end housing Q = {q_housing[-1]:.2f} W,"
+        f" disk Q = {q_disk[-1]:.2f} W; oil {temp[oil].min():.2f} .. {temp[oil].max():.2f} K"
+    )
 
 
 if __name__ == "__main__":

@@ -102,6 +102,11 @@ pub struct Solver {
     wall_time: f64,
     /// Particle shifting directions (scratch, reused every step).
     shift: Vec<[f64; 3]>,
+    /// Moving cases rebuild wall surfaces only when monitors are read: `surfaces` then holds
+    /// the phases (and the setup's geometry), and wall energy is summed per phase.
+    surfaces_stale: bool,
+    /// Heat into each phase from the others in the last step [W] (scratch).
+    phase_cross: Vec<f64>,
 }
 
 /// Positions, velocities and densities of moving particles, in the solver's particle order
@@ -174,6 +179,8 @@ impl Solver {
             wall_motion: WallMotion::default(),
             wall_time: 0.0,
             shift: Vec::new(),
+            surfaces_stale: false,
+            phase_cross: Vec::new(),
             case,
         };
         if s.fluid.is_some() {
@@ -275,9 +282,30 @@ impl Solver {
                 self.scale,
             );
         }
-        for s in &mut self.surfaces {
-            *s = WallSurface::build(&self.parts, &self.cells, self.kernel.as_ref(), s.phase);
+        if self.fluid.is_some() {
+            // A neighbour pass per wall phase and step saved: see `current_surfaces`.
+            self.surfaces_stale = true;
+        } else {
+            for s in &mut self.surfaces {
+                *s = WallSurface::build(&self.parts, &self.cells, self.kernel.as_ref(), s.phase);
+            }
         }
+    }
+
+    /// The wall surfaces at the current positions: kept ones at rest, built afresh for a
+    /// moving case (whose wetted surface changes every step).
+    fn current_surfaces(&self) -> std::borrow::Cow<'_, [WallSurface]> {
+        if !self.surfaces_stale {
+            return std::borrow::Cow::Borrowed(&self.surfaces);
+        }
+        std::borrow::Cow::Owned(
+            self.surfaces
+                .iter()
+                .map(|s| {
+                    WallSurface::build(&self.parts, &self.cells, self.kernel.as_ref(), s.phase)
+                })
+                .collect(),
+        )
     }
 
     /// Kick-drift-kick (velocity Verlet, second order) for the fluid particles; walls stay.
@@ -395,6 +423,7 @@ impl Solver {
                 WallSurface::build(&self.parts, &self.cells, self.kernel.as_ref(), pi as u16)
             })
             .collect();
+        self.surfaces_stale = false;
         self.wall_energy.resize(self.surfaces.len(), 0.0);
         self.cross = vec![0.0; self.parts.len()];
         self.heat_source.resize(self.case.phases.len(), 0.0);
@@ -495,8 +524,8 @@ impl Solver {
     }
 
     /// Heat flow out of each wall phase at the current temperatures [W], like `surfaces`.
-    fn wall_heat_flows(&self) -> Vec<f64> {
-        self.surfaces.iter().map(|s| self.heat_flow_of(s)).collect()
+    fn wall_heat_flows(&self, surfaces: &[WallSurface]) -> Vec<f64> {
+        surfaces.iter().map(|s| self.heat_flow_of(s)).collect()
     }
 
     fn heat_flow_of(&self, s: &WallSurface) -> f64 {
@@ -526,9 +555,22 @@ impl Solver {
             );
             // Wall energy from the same pair terms and temperatures as the update, so the
             // budget closes to round-off: Q_w = -sum_{j in w} cross_j.
-            for (k, s) in self.surfaces.iter().enumerate() {
-                let q: f64 = s.interface.iter().map(|&j| self.cross[j as usize]).sum();
-                self.wall_energy[k] -= q * dt;
+            if self.surfaces_stale {
+                // Particles away from other phases have cross = 0: summing the whole phase
+                // is the interface sum, without the interface list of a moving wall.
+                self.phase_cross.clear();
+                self.phase_cross.resize(self.case.phases.len(), 0.0);
+                for (c, &ph) in self.cross.iter().zip(&self.parts.phase) {
+                    self.phase_cross[ph as usize] += c;
+                }
+                for (k, s) in self.surfaces.iter().enumerate() {
+                    self.wall_energy[k] -= self.phase_cross[s.phase as usize] * dt;
+                }
+            } else {
+                for (k, s) in self.surfaces.iter().enumerate() {
+                    let q: f64 = s.interface.iter().map(|&j| self.cross[j as usize]).sum();
+                    self.wall_energy[k] -= q * dt;
+                }
             }
             std::mem::swap(&mut self.parts.temp, &mut self.temp_next);
         }
@@ -825,10 +867,10 @@ impl Solver {
 
     /// Every monitor at the current time.
     pub fn monitors(&self) -> Monitors {
-        let flows = self.wall_heat_flows();
+        let surfaces = self.current_surfaces();
+        let flows = self.wall_heat_flows(&surfaces);
         let temp = &self.parts.temp;
-        let walls = self
-            .surfaces
+        let walls = surfaces
             .iter()
             .enumerate()
             .map(|(k, s)| {
@@ -845,7 +887,13 @@ impl Solver {
                     area: s.area,
                     heat_flux: q,
                     t_ref,
-                    htc: q / (t_surface - t_ref),
+                    // Undefined without a temperature difference: reported as 0 rather than
+                    // a NaN that an FMI importer would choke on.
+                    htc: if (t_surface - t_ref).abs() > 1e-9 {
+                        q / (t_surface - t_ref)
+                    } else {
+                        0.0
+                    },
                 }
             })
             .collect();

@@ -25,6 +25,8 @@ pub struct WallState {
     pub density: Vec<f64>,
     /// Velocity seen by the fluid's viscous term: mirrored for no-slip (walls), own (fluid).
     pub velocity: Vec<[f64; 3]>,
+    /// The fluid's EOS pressures, which the wall extrapolation reads (scratch).
+    fluid_pressure: Vec<f64>,
 }
 
 /// Rigid-body kinematics of moving wall particles (zero for fixed walls and fluid), in the
@@ -243,7 +245,8 @@ impl Fluid {
                 *p = self.pressure(parts.phase[i] as usize, parts.rho[i]);
                 *d = parts.rho[i];
             });
-        let fluid_p = out.pressure.clone();
+        let mut fluid_p = std::mem::take(&mut out.fluid_pressure);
+        fluid_p.clone_from(&out.pressure);
         out.pressure
             .par_iter_mut()
             .zip(out.density.par_iter_mut())
@@ -295,6 +298,7 @@ impl Fluid {
                     *v = own;
                 }
             });
+        out.fluid_pressure = fluid_p;
     }
 
     /// Particle shifting displacement per unit of `A h |v| dt`: `-grad C` for fluid particles
