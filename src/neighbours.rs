@@ -6,7 +6,10 @@ use rayon::prelude::*;
 use crate::case::Domain;
 use crate::particles::Particles;
 
-/// A uniform grid of cells at least one kernel support wide over the domain.
+/// Cells per interaction radius along each axis.
+const SUB: usize = 2;
+
+/// A uniform grid of cells at least half a kernel support wide over the domain.
 #[derive(Debug, Clone)]
 pub struct CellList {
     dim: usize,
@@ -21,8 +24,8 @@ pub struct CellList {
     /// Distinct neighbour cell coordinates per axis, for each cell coordinate on that axis,
     /// with the periodic image shift to add to a position in that cell.
     around: [Vec<Vec<(usize, f64)>>; 3],
-    /// Whether the per-cell shifts give the minimum image (at least 3 cells on every periodic
-    /// axis); otherwise each pair is wrapped on its own.
+    /// Whether the per-cell shifts give the minimum image (more than `2 SUB` cells on every
+    /// periodic axis); otherwise each pair is wrapped on its own.
     shifts_exact: bool,
     /// Whether [`CellList::sort`] also records each particle's neighbours (moving cases,
     /// where several passes a step would otherwise search the cells again).
@@ -40,15 +43,18 @@ impl CellList {
         let mut length = [0.0; 3];
         for a in 0..dim {
             length[a] = domain.length(a);
-            let cells = (length[a] / radius).floor().max(1.0) as usize;
+            // Cells of half the radius: the 5^d block around a particle covers (2.5 r)^d
+            // instead of the (3 r)^d of 3^d cells of one radius, 42 % fewer candidates in 3D.
+            let cells = (length[a] * SUB as f64 / radius).floor().max(1.0) as usize;
             n[a] = cells;
             cell[a] = length[a] / cells as f64;
         }
+        let reach = SUB as i64;
         let around = std::array::from_fn(|a| {
             (0..n[a])
                 .map(|c| {
-                    let mut cs: Vec<(usize, f64)> = Vec::with_capacity(3);
-                    for off in [-1i64, 0, 1] {
+                    let mut cs: Vec<(usize, f64)> = Vec::with_capacity(2 * SUB + 1);
+                    for off in -reach..=reach {
                         let k = c as i64 + off;
                         let (k, shift) = if domain.periodic[a] {
                             let w = k.rem_euclid(n[a] as i64);
@@ -77,7 +83,7 @@ impl CellList {
             radius,
             start: Vec::new(),
             around,
-            shifts_exact: (0..dim).all(|a| !domain.periodic[a] || n[a] >= 3),
+            shifts_exact: (0..dim).all(|a| !domain.periodic[a] || n[a] > 2 * SUB),
             keep_list: false,
             offsets: Vec::new(),
             list: Vec::new(),
@@ -198,7 +204,7 @@ impl CellList {
         for &j in &self.list[self.offsets[i] as usize..self.offsets[i + 1] as usize] {
             let j = j as usize;
             let mut d = [p[0] - parts.x[j], p[1] - parts.y[j], p[2] - parts.z[j]];
-            // The list exists only with 3 or more cells on periodic axes: radius < L / 2.
+            // The list exists only with more than 2 SUB cells on periodic axes: r < L / 2.
             for (a, da) in d.iter_mut().enumerate().take(self.dim) {
                 if self.periodic[a] {
                     let half = 0.5 * self.length[a];
@@ -322,6 +328,31 @@ mod tests {
             // periodic in x, so every particle has the full x-neighbourhood
             let x_row = found.iter().filter(|&&j| parts.y[j] == parts.y[i]).count();
             assert_eq!(x_row, 4, "particle {i} at {:?}", parts.position(i));
+        }
+    }
+
+    #[test]
+    fn few_cells_on_a_periodic_axis_fall_back_to_the_minimum_image_per_pair() {
+        // 4 cells across x: the per-cell shifts would see a cell twice, so pairs are wrapped
+        // one by one (and no list is kept).
+        let (n, dx, radius) = (4, 0.1, 0.19);
+        let domain = Domain {
+            lo: [0.0; 3],
+            hi: [n as f64 * dx, n as f64 * dx, 0.0],
+            periodic: [true, true, false],
+        };
+        let mut parts = lattice(n, dx);
+        let mut cells = CellList::new(&domain, 2, radius);
+        assert!(!cells.shifts_exact);
+        cells.keep_list(true);
+        cells.sort(&mut parts);
+        assert!(cells.list.is_empty());
+        for i in 0..parts.len() {
+            let mut found: Vec<usize> = Vec::new();
+            cells.for_each_neighbour(&parts, i, |j, _, _| found.push(j));
+            found.sort();
+            // Periodic both ways: each particle sees its 8 lattice neighbours (dx and dx sqrt 2).
+            assert_eq!(found.len(), 8, "particle {i}: {found:?}");
         }
     }
 }

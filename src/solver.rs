@@ -312,18 +312,7 @@ impl Solver {
     fn move_fluid(&mut self, dt: f64) {
         let Some(fluid) = &self.fluid else { return };
         let half = 0.5 * dt;
-        let kick = |parts: &mut Particles, rates: &FluidRates| {
-            for i in 0..parts.len() {
-                if fluid.is_fluid(parts.phase[i]) {
-                    let a = rates.accel[i];
-                    parts.vx[i] += half * a[0];
-                    parts.vy[i] += half * a[1];
-                    parts.vz[i] += half * a[2];
-                    parts.rho[i] += half * rates.drho[i];
-                }
-            }
-        };
-        kick(&mut self.parts, &self.fluid_rates);
+        fluid.kick(&mut self.parts, &self.fluid_rates, half);
         // Shifting from the positions at the start of the step (so a restored state, whose
         // neighbours are rebuilt from its positions, continues bit for bit).
         let shift_scale = fluid.shifting * self.case.simulation.h() * dt;
@@ -361,16 +350,7 @@ impl Solver {
         self.rebuild_neighbours();
         self.fluid_forces();
         let Some(fluid) = &self.fluid else { return };
-        let half = 0.5 * dt;
-        for i in 0..self.parts.len() {
-            if fluid.is_fluid(self.parts.phase[i]) {
-                let a = self.fluid_rates.accel[i];
-                self.parts.vx[i] += half * a[0];
-                self.parts.vy[i] += half * a[1];
-                self.parts.vz[i] += half * a[2];
-                self.parts.rho[i] += half * self.fluid_rates.drho[i];
-            }
-        }
+        fluid.kick(&mut self.parts, &self.fluid_rates, 0.5 * dt);
     }
 
     /// Speed of sound of the moving fluid [m/s] (0 when the fluid is at rest).

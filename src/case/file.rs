@@ -53,6 +53,8 @@ pub struct SimulationFile {
     pub artificial_viscosity: Option<Spanned<f64>>,
     #[serde(default)]
     pub particle_shifting: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub negative_pressure: Option<Spanned<bool>>,
 }
 
 #[derive(Debug, Deserialize)]

@@ -131,6 +131,9 @@ pub struct FluidParams {
     pub artificial_viscosity: f64,
     /// A of the particle shifting `dr = -A h |v| dt grad C` (0: off).
     pub particle_shifting: f64,
+    /// Whether the fluid may go into tension (false: free-surface flows, density floored at
+    /// rho_0 so pressure stays >= 0).
+    pub negative_pressure: bool,
 }
 
 impl Simulation {

@@ -188,6 +188,7 @@ pub(super) fn validate(raw: CaseFile, src: &str, origin: &str, base_dir: &Path) 
                 "A of dr = -A h |v| dt grad C; about 2 is usual",
                 0.0,
             )?,
+            negative_pressure: s.negative_pressure.as_ref().is_none_or(|b| *b.get_ref()),
         })
     } else {
         for (key, present) in [
@@ -211,6 +212,10 @@ pub(super) fn validate(raw: CaseFile, src: &str, origin: &str, base_dir: &Path) 
             (
                 "simulation.particle_shifting",
                 s.particle_shifting.as_ref().map(|g| g.span()),
+            ),
+            (
+                "simulation.negative_pressure",
+                s.negative_pressure.as_ref().map(|g| g.span()),
             ),
         ] {
             if present.is_some() {

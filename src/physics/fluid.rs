@@ -71,6 +71,8 @@ pub struct Fluid {
     alpha: f64,
     /// Particle shifting coefficient A (0: off).
     pub shifting: f64,
+    /// Whether the fluid may go into tension (`false`: density floored at rho_0).
+    tension: bool,
     pub gravity: [f64; 3],
     eta2: f64,
     h: f64,
@@ -128,6 +130,7 @@ impl Fluid {
             delta: params.density_diffusion,
             alpha: params.artificial_viscosity,
             shifting: params.particle_shifting,
+            tension: params.negative_pressure,
             gravity: params.gravity,
             eta2: (case.simulation.eta_factor * h).powi(2),
             h,
@@ -301,6 +304,26 @@ impl Fluid {
         out.fluid_pressure = fluid_p;
     }
 
+    /// Half a kick: velocities and densities of fluid particles advance by `half` [s] at the
+    /// given rates. Without tension a density below rho_0 is floored there (zero pressure):
+    /// a particle leaving a free surface carries no suction, and no runaway expansion.
+    pub fn kick(&self, parts: &mut Particles, rates: &FluidRates, half: f64) {
+        for i in 0..parts.len() {
+            let ph = parts.phase[i] as usize;
+            if !self.is_fluid[ph] {
+                continue;
+            }
+            let a = rates.accel[i];
+            parts.vx[i] += half * a[0];
+            parts.vy[i] += half * a[1];
+            parts.vz[i] += half * a[2];
+            parts.rho[i] += half * rates.drho[i];
+            if !self.tension && parts.rho[i] < self.rho0[ph] {
+                parts.rho[i] = self.rho0[ph];
+            }
+        }
+    }
+
     /// Particle shifting displacement per unit of `A h |v| dt`: `-grad C` for fluid particles
     /// whose kernel sum `C = sum_j V_j W_ij` shows a full support (C >= 0.95), zero near a free
     /// surface (where shifting would pull particles out of the fluid) and for walls.
@@ -430,12 +453,55 @@ impl Fluid {
 
 #[cfg(test)]
 mod tests {
+    use std::path::Path;
+
+    use super::*;
+    use crate::case::Case;
+
+    #[test]
+    fn without_tension_a_kick_floors_the_density_at_rho_0() {
+        let case = |tension: bool| {
+            let src = format!(
+                "[simulation]\ndimension = 2\ndx = 0.01\nend_time = 1.0\nfluid_dynamics = true\n\
+                 sound_speed = 10.0\nnegative_pressure = {tension}\n\
+                 [domain]\nlo = [0.0, 0.0]\nhi = [0.1, 0.1]\n\
+                 [[phase]]\nname = \"oil\"\ntype = \"FLUID\"\nrho_0 = 850.0\ntemp_0 = 300.0\nheat_cap = 2000.0\nheat_cond = 0.13\n\
+                 [[region]]\nphase = \"oil\"\nshape = \"box\"\nlo = [0.0, 0.0]\nhi = [0.02, 0.02]\n"
+            );
+            Case::from_toml(&src, "case.toml", Path::new(".")).unwrap()
+        };
+        for tension in [true, false] {
+            let c = case(tension);
+            let fluid = Fluid::new(&c).unwrap();
+            let mut parts = crate::geometry::generate(&c).unwrap();
+            let n = parts.len();
+            let rates = FluidRates {
+                accel: vec![[1.0, 0.0, 0.0]; n],
+                drho: (0..n)
+                    .map(|i| if i % 2 == 0 { -100.0 } else { 100.0 })
+                    .collect(),
+            };
+            fluid.kick(&mut parts, &rates, 0.5);
+            for i in 0..n {
+                let expect = if i % 2 == 1 {
+                    900.0
+                } else if tension {
+                    800.0
+                } else {
+                    850.0
+                };
+                assert_eq!(parts.rho[i], expect, "tension {tension}, particle {i}");
+                assert_eq!(parts.vx[i], 0.5);
+            }
+        }
+    }
+
     #[test]
     fn hydrostatic_series_matches_the_power() {
         for x in [-9.9e-4, -1e-5, 0.0, 3e-7, 5e-4, 9.99e-4, 2e-3, -0.5] {
             // The power is itself off by the rounding of `1 + x` (1.1e-16), hence the floor.
             let exact = (1.0f64 + x).powf(1.0 / 7.0) - 1.0;
-            let got = super::hydrostatic_ratio(x);
+            let got = hydrostatic_ratio(x);
             assert!(
                 (got - exact).abs() <= 1e-12 * exact.abs() + 1e-16,
                 "{x}: {got} vs {exact}"
