@@ -24,7 +24,7 @@ fn fixture_of(text: &str) -> Fixture {
     let dir = tempfile::tempdir().unwrap();
     let res = dir.path().join("resources");
     std::fs::create_dir(&res).unwrap();
-    std::fs::write(res.join("case.toml"), &text).unwrap();
+    std::fs::write(res.join("case.toml"), text).unwrap();
     Fixture {
         resources: CString::new(format!("file://{}", res.display())).unwrap(),
         guid: CString::new(guid(text)).unwrap(),
