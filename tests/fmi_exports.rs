@@ -348,3 +348,35 @@ fn a_moving_case_steps_and_rolls_back_as_an_fmu() {
         fmi2FreeInstance(c);
     }
 }
+
+#[test]
+fn the_gear_splash_example_steps_as_an_fmu() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(root.join("examples/gear_splash.toml")).unwrap();
+    let f = fixture_of(&text);
+    let case = sph_thermal::Case::from_toml(&text, "case.toml", Path::new(".")).unwrap();
+    let vars = sph_thermal::fmi2::variables::variables(&case);
+    let var = |name: &str| {
+        vars.iter()
+            .find(|v| v.name == name)
+            .unwrap_or_else(|| panic!("no variable {name}"))
+    };
+    // The fixed housing's temperature is an input, the evolving disk's an output.
+    assert_eq!(var("housing.T").causality.as_str(), "input");
+    assert_eq!(var("disk.T").causality.as_str(), "output");
+    unsafe {
+        let c = instantiate(&f, FMI2_CO_SIMULATION, &f.guid);
+        assert!(!c.is_null());
+        assert_eq!(fmi2EnterInitializationMode(c), fmi2OK);
+        assert_eq!(fmi2ExitInitializationMode(c), fmi2OK);
+        // Half a millisecond: a dozen fluid steps of the 3D case.
+        assert_eq!(fmi2DoStep(c, 0.0, 5e-4, 0), fmi2OK);
+        let vrs = [var("housing.Q").vr, var("disk.Q").vr, var("disk.T").vr];
+        let mut out = [0.0; 3];
+        assert_eq!(fmi2GetReal(c, vrs.as_ptr(), 3, out.as_mut_ptr()), fmi2OK);
+        // Heat leaves the 360 K housing and the 390 K disk into the 320 K oil.
+        assert!(out[0] > 0.0 && out[1] > 0.0, "{out:?}");
+        assert!(out[2] < 390.0 && out[2] > 389.9, "{out:?}");
+        fmi2FreeInstance(c);
+    }
+}
