@@ -11,6 +11,8 @@ pub trait Kernel: Send + Sync {
     fn w(&self, r: f64) -> f64;
     /// dW/dr (negative for r > 0: the kernels decrease radially).
     fn dw_dr(&self, r: f64) -> f64;
+    /// (dW/dr) / r, the factor that turns `r_ij` into `grad_i W_ij`; finite at r = 0.
+    fn dw_dr_over_r(&self, r: f64) -> f64;
 }
 
 /// Wendland C2: `W = sigma (1 - q/2)^4 (2q + 1)`, `q = r/h`, support `2h`.
@@ -18,6 +20,9 @@ pub trait Kernel: Send + Sync {
 pub struct WendlandC2 {
     h: f64,
     sigma: f64,
+    inv_h: f64,
+    /// 5 sigma / h^2: dW/dr = -5 sigma q (1 - q/2)^3 / h = -(5 sigma / h^2) r (1 - q/2)^3.
+    grad: f64,
 }
 
 impl WendlandC2 {
@@ -26,7 +31,12 @@ impl WendlandC2 {
             2 => 7.0 / (4.0 * PI * h * h),
             _ => 21.0 / (16.0 * PI * h * h * h),
         };
-        WendlandC2 { h, sigma }
+        WendlandC2 {
+            h,
+            sigma,
+            inv_h: 1.0 / h,
+            grad: 5.0 * sigma / (h * h),
+        }
     }
 }
 
@@ -45,12 +55,16 @@ impl Kernel for WendlandC2 {
     }
 
     fn dw_dr(&self, r: f64) -> f64 {
-        let q = r / self.h;
+        r * self.dw_dr_over_r(r)
+    }
+
+    fn dw_dr_over_r(&self, r: f64) -> f64 {
+        let q = r * self.inv_h;
         if q >= 2.0 {
             return 0.0;
         }
         let a = 1.0 - 0.5 * q;
-        -5.0 * self.sigma * q * a * a * a / self.h
+        -self.grad * a * a * a
     }
 }
 
@@ -97,6 +111,16 @@ impl Kernel for CubicSpline {
             0.0
         };
         self.sigma * dq / self.h
+    }
+
+    fn dw_dr_over_r(&self, r: f64) -> f64 {
+        let q = r / self.h;
+        if q < 1.0 {
+            // Finite at r = 0 (coincident particles).
+            self.sigma * (-3.0 + 2.25 * q) / (self.h * self.h)
+        } else {
+            self.dw_dr(r) / r
+        }
     }
 }
 
@@ -160,7 +184,14 @@ mod tests {
                 let fd = (k.w(r + e) - k.w(r - e)) / (2.0 * e);
                 assert!((fd - k.dw_dr(r)).abs() < 1e-6 * k.dw_dr(0.2).abs(), "r {r}");
                 assert!(k.dw_dr(r) < 0.0);
+                let over = k.dw_dr(r) / r;
+                assert!(
+                    (k.dw_dr_over_r(r) - over).abs() < 1e-12 * over.abs(),
+                    "r {r}"
+                );
             }
+            // Finite at r = 0, where coincident particles would meet it.
+            assert!(k.dw_dr_over_r(0.0).is_finite() && k.dw_dr_over_r(0.0) < 0.0);
             assert_eq!(k.w(0.6), 0.0);
             assert_eq!(k.dw_dr(0.61), 0.0);
         }

@@ -51,7 +51,7 @@ impl WallSurface {
                     }
                     touches = true;
                     let r = r2.sqrt();
-                    let s = parts.volume(j) * kernel.dw_dr(r) / r;
+                    let s = parts.volume(j) * kernel.dw_dr_over_r(r);
                     for a in 0..3 {
                         g[a] += s * d[a];
                     }

@@ -41,7 +41,7 @@ pub struct Conduction {
 #[inline]
 pub fn pair_factor(kernel: &dyn Kernel, r2: f64, eta2: f64) -> f64 {
     let r = r2.sqrt();
-    r * kernel.dw_dr(r) / (r2 + eta2)
+    r2 * kernel.dw_dr_over_r(r) / (r2 + eta2)
 }
 
 /// The factor that makes the discrete operator exact for a quadratic temperature field on the

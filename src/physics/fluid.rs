@@ -350,7 +350,7 @@ impl Fluid {
                 }
                 let vol = parts.volume(j);
                 c += vol * kernel.w(dist);
-                let g = vol * kernel.dw_dr(dist) / dist;
+                let g = vol * kernel.dw_dr_over_r(dist);
                 for k in 0..3 {
                     grad[k] += g * r[k];
                 }
@@ -393,13 +393,14 @@ impl Fluid {
                 let mut a = [0.0; 3];
                 let mut d = 0.0;
                 cells.for_each_neighbour(parts, i, |j, r, r2| {
-                    let dist = r2.sqrt();
-                    let dwdr = kernel.dw_dr(dist);
-                    if dist == 0.0 || dwdr == 0.0 {
+                    if r2 == 0.0 {
                         return;
                     }
-                    // grad_i W_ij = dW/dr * r_ij / |r_ij|
-                    let g = dwdr / dist;
+                    // grad_i W_ij = (dW/dr / |r_ij|) r_ij
+                    let g = kernel.dw_dr_over_r(r2.sqrt());
+                    if g == 0.0 {
+                        return;
+                    }
                     let grad = [g * r[0], g * r[1], g * r[2]];
                     let j_fluid = self.is_fluid(parts.phase[j]);
                     let vol_j = parts.volume(j);
@@ -426,7 +427,7 @@ impl Fluid {
                     };
                     let vt = wall.velocity[j];
                     let vij_visc = [v_i[0] - vt[0], v_i[1] - vt[1], v_i[2] - vt[2]];
-                    let visc = self.laplacian_scale * vol_j * (mu_i + mu_j) * dwdr * dist
+                    let visc = self.laplacian_scale * vol_j * (mu_i + mu_j) * g * r2
                         / (rho_i * (r2 + self.eta2));
                     // Monaghan's artificial viscosity, on approaching pairs only:
                     // -m_j Pi_ij grad W, Pi_ij = -alpha c0 h (v_ij . r_ij) / (rho_ij (r^2 + eta^2)).
