@@ -33,6 +33,8 @@ pub struct CellList {
     /// Neighbours of particle `i`: `list[offsets[i]..offsets[i + 1]]` (when kept).
     offsets: Vec<u32>,
     list: Vec<u32>,
+    /// Cell of each particle at the last sort (scratch).
+    cell_of_particle: Vec<usize>,
 }
 
 impl CellList {
@@ -87,6 +89,7 @@ impl CellList {
             keep_list: false,
             offsets: Vec::new(),
             list: Vec::new(),
+            cell_of_particle: Vec::new(),
         }
     }
 
@@ -108,9 +111,9 @@ impl CellList {
     /// close in memory) and records where each cell starts.
     pub fn sort(&mut self, parts: &mut Particles) {
         let ncells = self.n[0] * self.n[1] * self.n[2];
-        let cells: Vec<usize> = (0..parts.len())
-            .map(|i| self.cell_of(parts.position(i)))
-            .collect();
+        let mut cells = std::mem::take(&mut self.cell_of_particle);
+        cells.clear();
+        cells.extend((0..parts.len()).map(|i| self.cell_of(parts.position(i))));
         self.start.clear();
         self.start.resize(ncells + 1, 0);
         for &c in &cells {
@@ -131,6 +134,7 @@ impl CellList {
             }
             parts.permute(&order);
         }
+        self.cell_of_particle = cells;
         self.offsets.clear();
         self.list.clear();
         if self.keep_list && self.shifts_exact {
@@ -143,7 +147,9 @@ impl CellList {
         self.keep_list = keep;
     }
 
-    /// Records every particle's neighbours within the radius, in parallel by chunks.
+    /// Records every particle's neighbours within the radius, in parallel by chunks. (Keeping
+    /// the chunk buffers from sort to sort saved nothing measurable and held a second copy of
+    /// the list, 450 B/particle in 3D.)
     fn build_list(&mut self, parts: &Particles) {
         const CHUNK: usize = 1024;
         let n = parts.len();
@@ -260,6 +266,7 @@ impl CellList {
 
     pub fn bytes(&self) -> usize {
         (self.start.capacity() + self.offsets.capacity() + self.list.capacity()) * 4
+            + self.cell_of_particle.capacity() * std::mem::size_of::<usize>()
     }
 }
 
