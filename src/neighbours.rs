@@ -180,14 +180,20 @@ impl CellList {
     }
 
     /// Displacement `p - q` under the minimum-image convention on periodic axes.
+    /// Positions lie in the domain on periodic axes (the drift wraps them), so |p - q| < L and
+    /// one period at most is taken off: a compare instead of a `round` per pair.
+    #[inline]
     pub fn displacement(&self, p: [f64; 3], q: [f64; 3]) -> [f64; 3] {
-        let mut d = [0.0; 3];
-        for a in 0..self.dim {
-            let mut v = p[a] - q[a];
+        let mut d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
+        for (a, da) in d.iter_mut().enumerate().take(self.dim) {
             if self.periodic[a] {
-                v -= self.length[a] * (v / self.length[a]).round();
+                let half = 0.5 * self.length[a];
+                if *da > half {
+                    *da -= self.length[a];
+                } else if *da < -half {
+                    *da += self.length[a];
+                }
             }
-            d[a] = v;
         }
         d
     }
@@ -209,18 +215,7 @@ impl CellList {
         let p = parts.position(i);
         for &j in &self.list[self.offsets[i] as usize..self.offsets[i + 1] as usize] {
             let j = j as usize;
-            let mut d = [p[0] - parts.x[j], p[1] - parts.y[j], p[2] - parts.z[j]];
-            // The list exists only with more than 2 SUB cells on periodic axes: r < L / 2.
-            for (a, da) in d.iter_mut().enumerate().take(self.dim) {
-                if self.periodic[a] {
-                    let half = 0.5 * self.length[a];
-                    if *da > half {
-                        *da -= self.length[a];
-                    } else if *da < -half {
-                        *da += self.length[a];
-                    }
-                }
-            }
+            let d = self.displacement(p, parts.position(j));
             let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
             if r2 < r2max {
                 f(j, d, r2);

@@ -8,7 +8,7 @@
 
 use rayon::prelude::*;
 
-use crate::case::{Case, CaseError, PhaseKind};
+use crate::case::{Case, CaseError, PhaseKind, RigidPose};
 use crate::geometry;
 use crate::kernel::{self, Kernel};
 use crate::monitors::{phase_temperatures, FluidMonitor, Monitors, WallMonitor, WallSurface};
@@ -16,6 +16,18 @@ use crate::neighbours::CellList;
 use crate::particles::Particles;
 use crate::physics::energy::{laplacian_scale, Conduction};
 use crate::physics::fluid::{Fluid, FluidRates, WallMotion, WallState};
+
+/// A temperature set from outside must be a finite absolute temperature.
+fn check_temperature(name: &str, value: f64) -> Result<(), SolverError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(SolverError::BadTemperature {
+            name: name.to_string(),
+            value,
+        })
+    }
+}
 
 /// Errors from driving a simulation (the case itself was valid).
 #[derive(Debug, thiserror::Error)]
@@ -98,13 +110,10 @@ pub struct Solver {
     initial_positions: Vec<[f64; 3]>,
     /// Kinematics of moving wall particles (zero elsewhere), for the wall state.
     wall_motion: WallMotion,
-    /// Time the moving walls were last placed at.
-    wall_time: f64,
+    /// Pose of each MOVINGWALL phase (by phase index) where [`Self::move_walls`] last put it.
+    wall_poses: Vec<Option<RigidPose>>,
     /// Particle shifting directions (scratch, reused every step).
     shift: Vec<[f64; 3]>,
-    /// Moving cases rebuild wall surfaces only when monitors are read: `surfaces` then holds
-    /// the phases (and the setup's geometry), and wall energy is summed per phase.
-    surfaces_stale: bool,
     /// Heat into each phase from the others in the last step [W] (scratch).
     phase_cross: Vec<f64>,
 }
@@ -177,9 +186,8 @@ impl Solver {
             fluid_rates: FluidRates::default(),
             initial_positions: Vec::new(),
             wall_motion: WallMotion::default(),
-            wall_time: 0.0,
+            wall_poses: Vec::new(),
             shift: Vec::new(),
-            surfaces_stale: false,
             phase_cross: Vec::new(),
             case,
         };
@@ -208,14 +216,18 @@ impl Solver {
     /// Places MOVINGWALL particles where their motion has them at time `t`, with their
     /// velocities. Their accelerations follow in [`Self::fluid_forces`], after the sort.
     fn move_walls(&mut self, t: f64) {
-        self.wall_time = t;
-        let n = self.parts.len();
+        self.wall_poses.clear();
+        self.wall_poses.extend(
+            self.case
+                .phases
+                .iter()
+                .map(|ph| ph.motion.as_ref().map(|m| m.pose(t))),
+        );
         let dom = &self.case.domain;
-        for i in 0..n {
-            let Some(motion) = &self.case.phases[self.parts.phase[i] as usize].motion else {
+        for i in 0..self.parts.len() {
+            let Some(pose) = &self.wall_poses[self.parts.phase[i] as usize] else {
                 continue;
             };
-            let pose = motion.pose(t);
             let x = pose.place(self.initial_positions[self.parts.id[i] as usize]);
             let (v, _) = pose.velocity_acceleration(x);
             let p = &mut self.parts;
@@ -234,8 +246,7 @@ impl Solver {
         m.spin.clear();
         m.spin.resize(n, [0.0; 3]);
         for i in 0..n {
-            if let Some(motion) = &self.case.phases[self.parts.phase[i] as usize].motion {
-                let pose = motion.pose(self.wall_time);
+            if let Some(pose) = &self.wall_poses[self.parts.phase[i] as usize] {
                 m.accel[i] = pose.velocity_acceleration(self.parts.position(i)).1;
                 m.spin[i] = pose.spin();
             }
@@ -282,10 +293,9 @@ impl Solver {
                 self.scale,
             );
         }
-        if self.fluid.is_some() {
-            // A neighbour pass per wall phase and step saved: see `current_surfaces`.
-            self.surfaces_stale = true;
-        } else {
+        // A moving case's wetted surfaces change every step; they are built when monitors are
+        // read (`current_surfaces`), which saves a neighbour pass per wall phase and step.
+        if !self.is_moving() {
             for s in &mut self.surfaces {
                 *s = WallSurface::build(&self.parts, &self.cells, self.kernel.as_ref(), s.phase);
             }
@@ -293,9 +303,9 @@ impl Solver {
     }
 
     /// The wall surfaces at the current positions: kept ones at rest, built afresh for a
-    /// moving case (whose wetted surface changes every step).
+    /// moving case (whose kept `surfaces` only name the wall phases).
     fn current_surfaces(&self) -> std::borrow::Cow<'_, [WallSurface]> {
-        if !self.surfaces_stale {
+        if !self.is_moving() {
             return std::borrow::Cow::Borrowed(&self.surfaces);
         }
         std::borrow::Cow::Owned(
@@ -403,7 +413,6 @@ impl Solver {
                 WallSurface::build(&self.parts, &self.cells, self.kernel.as_ref(), pi as u16)
             })
             .collect();
-        self.surfaces_stale = false;
         self.wall_energy.resize(self.surfaces.len(), 0.0);
         self.cross = vec![0.0; self.parts.len()];
         self.heat_source.resize(self.case.phases.len(), 0.0);
@@ -535,7 +544,7 @@ impl Solver {
             );
             // Wall energy from the same pair terms and temperatures as the update, so the
             // budget closes to round-off: Q_w = -sum_{j in w} cross_j.
-            if self.surfaces_stale {
+            if self.is_moving() {
                 // Particles away from other phases have cross = 0: summing the whole phase
                 // is the interface sum, without the interface list of a moving wall.
                 self.phase_cross.clear();
@@ -660,13 +669,16 @@ impl Solver {
         Ok(n)
     }
 
+    fn phase_named(&self, name: &str) -> Result<usize, SolverError> {
+        self.case
+            .phase_index(name)
+            .ok_or_else(|| SolverError::UnknownPhase(name.to_string()))
+    }
+
     /// Sets the temperature of every particle of a fixed wall phase (a Dirichlet boundary
     /// changed from outside, e.g. an FMI input).
     pub fn set_wall_temperature(&mut self, name: &str, value: f64) -> Result<(), SolverError> {
-        let pi = self
-            .case
-            .phase_index(name)
-            .ok_or_else(|| SolverError::UnknownPhase(name.to_string()))?;
+        let pi = self.phase_named(name)?;
         let phase = &self.case.phases[pi];
         if !phase.kind.is_wall() || phase.evolve_temp {
             return Err(SolverError::NotAFixedWall {
@@ -678,12 +690,7 @@ impl Solver {
                 },
             });
         }
-        if !(value.is_finite() && value > 0.0) {
-            return Err(SolverError::BadTemperature {
-                name: name.to_string(),
-                value,
-            });
-        }
+        check_temperature(name, value)?;
         // A plain loop: cheap next to a step even for 10^6 particles, and it spares small
         // cases the thread wake-ups.
         let pi = pi as u16;
@@ -704,19 +711,11 @@ impl Solver {
         value: f64,
         mut inside: impl FnMut([f64; 3]) -> bool,
     ) -> Result<usize, SolverError> {
-        let pi = self
-            .case
-            .phase_index(name)
-            .ok_or_else(|| SolverError::UnknownPhase(name.to_string()))?;
+        let pi = self.phase_named(name)?;
         if self.case.phases[pi].kind != PhaseKind::Fluid {
             return Err(SolverError::NotAFluid(name.to_string()));
         }
-        if !(value.is_finite() && value > 0.0) {
-            return Err(SolverError::BadTemperature {
-                name: name.to_string(),
-                value,
-            });
-        }
+        check_temperature(name, value)?;
         let mut count = 0;
         for i in 0..self.parts.len() {
             if self.parts.phase[i] as usize == pi && inside(self.parts.position(i)) {
@@ -730,10 +729,7 @@ impl Solver {
     /// Sets the heat generated inside an evolving wall phase [W] (copper losses, say), spread
     /// over its particles by mass. Held until changed.
     pub fn set_heat_source(&mut self, name: &str, watts: f64) -> Result<(), SolverError> {
-        let pi = self
-            .case
-            .phase_index(name)
-            .ok_or_else(|| SolverError::UnknownPhase(name.to_string()))?;
+        let pi = self.phase_named(name)?;
         let phase = &self.case.phases[pi];
         if !phase.kind.is_wall() || !phase.evolve_temp {
             return Err(SolverError::NotAnEvolvingWall(name.to_string()));

@@ -434,27 +434,28 @@ fn validate_output(
     };
     let fields = match &o.fields {
         Some(f) => {
-            if let Some(bad) = f.get_ref().iter().find(|f| f.is_thermal()) {
-                if !sim.energy_transport {
-                    return Err(r.at(
-                        span(f),
-                        "output.fields",
-                        format!(
-                            "asks for \"{}\" but simulation.energy_transport = false: set energy_transport = true to solve the energy equation, or remove the field",
-                            bad.name()
-                        ),
-                    ));
+            // Fields that need a solver part the case switches off.
+            let needs = [
+                (
+                    Field::is_thermal as fn(Field) -> bool,
+                    sim.energy_transport,
+                    "simulation.energy_transport = false: set energy_transport = true to solve the energy equation, or remove the field",
+                ),
+                (
+                    Field::is_dynamic,
+                    sim.fluid.is_some(),
+                    "simulation.fluid_dynamics = false: the fluid is at rest (set fluid_dynamics = true, or remove the field)",
+                ),
+            ];
+            for (needs_it, on, why) in needs {
+                if on {
+                    continue;
                 }
-            }
-            if let Some(bad) = f.get_ref().iter().find(|f| f.is_dynamic()) {
-                if sim.fluid.is_none() {
+                if let Some(bad) = f.get_ref().iter().find(|f| needs_it(**f)) {
                     return Err(r.at(
                         span(f),
                         "output.fields",
-                        format!(
-                            "asks for \"{}\" but simulation.fluid_dynamics = false: the fluid is at rest (set fluid_dynamics = true, or remove the field)",
-                            bad.name()
-                        ),
+                        format!("asks for \"{}\" but {why}", bad.name()),
                     ));
                 }
             }

@@ -239,17 +239,16 @@ impl Fluid {
         out.pressure.resize(n, 0.0);
         out.density.resize(n, 0.0);
         out.velocity.resize(n, [0.0; 3]);
-        out.pressure
-            .par_iter_mut()
-            .zip(out.density.par_iter_mut())
-            .enumerate()
-            .filter(|(i, _)| self.is_fluid(parts.phase[*i]))
-            .for_each(|(i, (p, d))| {
-                *p = self.pressure(parts.phase[i] as usize, parts.rho[i]);
-                *d = parts.rho[i];
-            });
+        // EOS pressures of the fluid first (walls 0): the wall extrapolation reads them.
         let mut fluid_p = std::mem::take(&mut out.fluid_pressure);
-        fluid_p.clone_from(&out.pressure);
+        fluid_p.resize(n, 0.0);
+        fluid_p.par_iter_mut().enumerate().for_each(|(i, p)| {
+            *p = if self.is_fluid(parts.phase[i]) {
+                self.pressure(parts.phase[i] as usize, parts.rho[i])
+            } else {
+                0.0
+            };
+        });
         out.pressure
             .par_iter_mut()
             .zip(out.density.par_iter_mut())
@@ -258,6 +257,8 @@ impl Fluid {
             .for_each(|(i, ((p, d), v))| {
                 let own = parts.velocity(i);
                 if self.is_fluid(parts.phase[i]) {
+                    *p = fluid_p[i];
+                    *d = parts.rho[i];
                     *v = own;
                     return;
                 }
