@@ -43,7 +43,7 @@
       <Real unit="K" min="0.0"/>
     </ScalarVariable>
     <ScalarVariable name="housing.T" valueReference="3" description="Prescribed temperature of wall housing" causality="input" variability="continuous">
-      <Real unit="K" min="0.0" start="320.0"/>
+      <Real unit="K" min="0.0" max="100000.0" start="320.0"/>
     </ScalarVariable>
     <ScalarVariable name="housing.Q" valueReference="4" description="Heat flow from wall housing into its surroundings, averaged over the last communication step" causality="output" variability="continuous" initial="calculated">
       <Real unit="W"/>
@@ -79,37 +79,37 @@
       <Real unit="K" min="0.0"/>
     </ScalarVariable>
     <ScalarVariable name="winding.Q_in" valueReference="15" description="Heat generated inside wall winding, spread over its particles" causality="input" variability="continuous">
-      <Real unit="W" start="0.0"/>
+      <Real unit="W" min="-1000000000000.0" max="1000000000000.0" start="0.0"/>
     </ScalarVariable>
     <ScalarVariable name="stored_energy" valueReference="16" description="Heat stored in the evolving particles, sum of m cp T over fluids and evolving walls" causality="output" variability="continuous" initial="calculated">
       <Real unit="J"/>
     </ScalarVariable>
     <ScalarVariable name="oil.temp_0" valueReference="17" description="Initial temperature of phase oil" causality="parameter" variability="fixed" initial="exact">
-      <Real unit="K" min="0.0" start="330.0"/>
+      <Real unit="K" min="0.0" max="100000.0" start="330.0"/>
     </ScalarVariable>
     <ScalarVariable name="oil.heat_cap" valueReference="18" description="Specific heat capacity of phase oil" causality="parameter" variability="fixed" initial="exact">
-      <Real unit="J/(kg.K)" start="2000.0"/>
+      <Real unit="J/(kg.K)" min="0.01" max="1000000.0" start="2000.0"/>
     </ScalarVariable>
     <ScalarVariable name="oil.heat_cond" valueReference="19" description="Thermal conductivity of phase oil" causality="parameter" variability="fixed" initial="exact">
-      <Real unit="W/(m.K)" start="0.13"/>
+      <Real unit="W/(m.K)" min="1e-6" max="1000000000.0" start="0.13"/>
     </ScalarVariable>
     <ScalarVariable name="housing.temp_0" valueReference="20" description="Initial temperature of phase housing" causality="parameter" variability="fixed" initial="exact">
-      <Real unit="K" min="0.0" start="320.0"/>
+      <Real unit="K" min="0.0" max="100000.0" start="320.0"/>
     </ScalarVariable>
     <ScalarVariable name="housing.heat_cap" valueReference="21" description="Specific heat capacity of phase housing" causality="parameter" variability="fixed" initial="exact">
-      <Real unit="J/(kg.K)" start="470.0"/>
+      <Real unit="J/(kg.K)" min="0.01" max="1000000.0" start="470.0"/>
     </ScalarVariable>
     <ScalarVariable name="housing.heat_cond" valueReference="22" description="Thermal conductivity of phase housing" causality="parameter" variability="fixed" initial="exact">
-      <Real unit="W/(m.K)" start="45.0"/>
+      <Real unit="W/(m.K)" min="1e-6" max="1000000000.0" start="45.0"/>
     </ScalarVariable>
     <ScalarVariable name="winding.temp_0" valueReference="23" description="Initial temperature of phase winding" causality="parameter" variability="fixed" initial="exact">
-      <Real unit="K" min="0.0" start="340.0"/>
+      <Real unit="K" min="0.0" max="100000.0" start="340.0"/>
     </ScalarVariable>
     <ScalarVariable name="winding.heat_cap" valueReference="24" description="Specific heat capacity of phase winding" causality="parameter" variability="fixed" initial="exact">
-      <Real unit="J/(kg.K)" start="385.0"/>
+      <Real unit="J/(kg.K)" min="0.01" max="1000000.0" start="385.0"/>
     </ScalarVariable>
     <ScalarVariable name="winding.heat_cond" valueReference="25" description="Thermal conductivity of phase winding" causality="parameter" variability="fixed" initial="exact">
-      <Real unit="W/(m.K)" start="400.0"/>
+      <Real unit="W/(m.K)" min="1e-6" max="1000000000.0" start="400.0"/>
     </ScalarVariable>
   </ModelVariables>
   <ModelStructure>
@@ -131,21 +131,21 @@
       <Unknown index="17" dependencies=""/>
     </Outputs>
     <InitialUnknowns>
-      <Unknown index="1" dependencies="4 16 18 19 20 21 22 23 24 25 26"/>
-      <Unknown index="2" dependencies="4 16 18 19 20 21 22 23 24 25 26"/>
-      <Unknown index="3" dependencies="4 16 18 19 20 21 22 23 24 25 26"/>
-      <Unknown index="5" dependencies="4 16 18 19 20 21 22 23 24 25 26"/>
-      <Unknown index="6" dependencies="4 16 18 19 20 21 22 23 24 25 26"/>
-      <Unknown index="7" dependencies="4 16 18 19 20 21 22 23 24 25 26"/>
-      <Unknown index="8" dependencies="4 16 18 19 20 21 22 23 24 25 26"/>
-      <Unknown index="9" dependencies="4 16 18 19 20 21 22 23 24 25 26"/>
-      <Unknown index="10" dependencies="4 16 18 19 20 21 22 23 24 25 26"/>
-      <Unknown index="11" dependencies="4 16 18 19 20 21 22 23 24 25 26"/>
-      <Unknown index="12" dependencies="4 16 18 19 20 21 22 23 24 25 26"/>
-      <Unknown index="13" dependencies="4 16 18 19 20 21 22 23 24 25 26"/>
-      <Unknown index="14" dependencies="4 16 18 19 20 21 22 23 24 25 26"/>
-      <Unknown index="15" dependencies="4 16 18 19 20 21 22 23 24 25 26"/>
-      <Unknown index="17" dependencies="4 16 18 19 20 21 22 23 24 25 26"/>
+      <Unknown index="1"/>
+      <Unknown index="2"/>
+      <Unknown index="3"/>
+      <Unknown index="5"/>
+      <Unknown index="6"/>
+      <Unknown index="7"/>
+      <Unknown index="8"/>
+      <Unknown index="9"/>
+      <Unknown index="10"/>
+      <Unknown index="11"/>
+      <Unknown index="12"/>
+      <Unknown index="13"/>
+      <Unknown index="14"/>
+      <Unknown index="15"/>
+      <Unknown index="17"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

@@ -11,6 +11,7 @@ pub mod case;
 pub mod fmi2;
 pub mod geometry;
 pub mod kernel;
+pub mod limits;
 pub mod monitors;
 pub mod neighbours;
 pub mod output;
@@ -27,5 +28,27 @@ pub use case::{Case, CaseError};
 pub fn significant(x: f64) -> f64 {
     format!("{x:.11e}").parse().unwrap_or(x)
 }
+
+/// A number for messages: plain where that is short (`0.0045`, `350`), in exponent form where
+/// plain would run to dozens of digits (`1e308`, not 309 of them; `5e-324`), to 12
+/// significant digits either way.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Num(pub f64);
+
+impl std::fmt::Display for Num {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let x = self.0;
+        if !x.is_finite() || x == 0.0 {
+            return write!(f, "{x}");
+        }
+        let s = significant(x);
+        if (1e-4..1e15).contains(&s.abs()) {
+            write!(f, "{s}")
+        } else {
+            write!(f, "{s:e}")
+        }
+    }
+}
+
 pub use monitors::Monitors;
 pub use solver::{Solver, SolverError};

@@ -189,6 +189,15 @@ impl Monitors {
         v
     }
 
+    /// The first monitor that is not a finite number, by column name, if any.
+    pub fn first_non_finite(&self) -> Option<(String, f64)> {
+        self.values()
+            .into_iter()
+            .zip(self.columns())
+            .find(|(v, _)| !v.is_finite())
+            .map(|(v, c)| (c, v))
+    }
+
     pub fn wall(&self, name: &str) -> Option<&WallMonitor> {
         self.walls.iter().find(|w| w.name == name)
     }

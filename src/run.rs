@@ -17,6 +17,52 @@ pub enum RunError {
     },
     #[error(transparent)]
     Solver(#[from] SolverError),
+    #[error("monitor {column} is {value} at t = {} s: the run stops here (the output written so far is intact)", crate::Num(*.time))]
+    NonFinite {
+        column: String,
+        value: f64,
+        time: f64,
+    },
+}
+
+/// When a run writes output: every monitor and VTK time, in order, from the case.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    pub monitor_times: Vec<f64>,
+    pub vtk_times: Vec<f64>,
+    /// Every output time after the start, in order (each an `advance_to` target).
+    pub events: Vec<f64>,
+}
+
+/// The output schedule of `solver`'s case, checked before anything is written: no interval
+/// between two output times may need more substeps than the case allows in one call.
+pub fn plan(solver: &Solver) -> Result<Plan, RunError> {
+    let case = solver.case();
+    let (start, end) = (case.simulation.start_time, case.simulation.end_time);
+    let monitor_times = schedule(start, end, Some(case.output.monitor_interval));
+    let vtk_times = schedule(start, end, case.output.vtk_interval);
+    let mut events: Vec<f64> = monitor_times.iter().chain(&vtk_times).copied().collect();
+    events.sort_by(f64::total_cmp);
+    events.dedup();
+    let longest = events.windows(2).map(|w| w[1] - w[0]).fold(0.0, f64::max);
+    let dt = solver.stable_step();
+    let needed = (longest / dt).ceil();
+    let limit = case.limits.max_substeps;
+    if !(needed <= limit as f64) {
+        return Err(SolverError::TooManySubsteps {
+            span: longest,
+            dt,
+            needed,
+            limit,
+        }
+        .into());
+    }
+    events.retain(|&t| t > start);
+    Ok(Plan {
+        monitor_times,
+        vtk_times,
+        events,
+    })
 }
 
 #[derive(Debug, Clone)]
@@ -49,17 +95,27 @@ pub fn run(
         source,
     };
     let case = solver.case().clone();
-    let (start, end) = (case.simulation.start_time, case.simulation.end_time);
+    let Plan {
+        monitor_times,
+        vtk_times,
+        events,
+    } = plan(solver)?;
+    // Monitors are checked before they are written: the CSV never holds inf or NaN.
+    let checked = |solver: &Solver| -> Result<Monitors, RunError> {
+        let m = solver.monitors();
+        match m.first_non_finite() {
+            None => Ok(m),
+            Some((column, value)) => Err(RunError::NonFinite {
+                column,
+                value,
+                time: m.time,
+            }),
+        }
+    };
+    let first = checked(solver)?;
     std::fs::create_dir_all(out_dir).map_err(io)?;
 
-    let monitor_times = schedule(start, end, Some(case.output.monitor_interval));
-    let vtk_times = schedule(start, end, case.output.vtk_interval);
-    let mut events: Vec<f64> = monitor_times.iter().chain(&vtk_times).copied().collect();
-    events.sort_by(f64::total_cmp);
-    events.dedup();
-
-    let mut csv =
-        MonitorCsv::create(&out_dir.join("monitors.csv"), &solver.monitors()).map_err(io)?;
+    let mut csv = MonitorCsv::create(&out_dir.join("monitors.csv"), &first).map_err(io)?;
     let mut series = Series::new(out_dir.join("particles.pvd"));
     let mut vtk_files = 0;
     let mut write_vtk = |solver: &mut Solver, series: &mut Series| -> Result<(), RunError> {
@@ -78,10 +134,10 @@ pub fn run(
     write_vtk(solver, &mut series)?;
 
     let mut steps = 0;
-    for &t in events.iter().filter(|&&t| t > start) {
+    for &t in &events {
         steps += solver.advance_to(t)?;
         if monitor_times.contains(&t) {
-            csv.push(&solver.monitors()).map_err(io)?;
+            csv.push(&checked(solver)?).map_err(io)?;
         }
         if vtk_times.contains(&t) {
             write_vtk(solver, &mut series)?;
@@ -91,7 +147,7 @@ pub fn run(
     Ok(RunSummary {
         steps,
         vtk_files,
-        final_monitors: solver.monitors(),
+        final_monitors: checked(solver)?,
         output_dir: out_dir.to_path_buf(),
     })
 }

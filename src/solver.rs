@@ -11,15 +11,17 @@ use rayon::prelude::*;
 use crate::case::{Case, CaseError, PhaseKind, RigidPose};
 use crate::geometry;
 use crate::kernel::{self, AnyKernel, Kernel};
+use crate::limits;
 use crate::monitors::{phase_temperatures, FluidMonitor, Monitors, WallMonitor, WallSurface};
 use crate::neighbours::CellList;
 use crate::particles::Particles;
 use crate::physics::energy::{laplacian_scale, Conduction, MovingConduction};
 use crate::physics::fluid::{Fluid, FluidRates, WallMotion, WallState};
+use crate::Num;
 
-/// A temperature set from outside must be a finite absolute temperature.
+/// A temperature set from outside must be an absolute temperature in the physical range.
 fn check_temperature(name: &str, value: f64) -> Result<(), SolverError> {
-    if value.is_finite() && value > 0.0 {
+    if limits::TEMPERATURE.contains(value) {
         Ok(())
     } else {
         Err(SolverError::BadTemperature {
@@ -42,7 +44,7 @@ pub enum SolverError {
     #[error("phase {name:?} is a {kind} phase: only walls with evolve_temp = false take a prescribed temperature")]
     NotAFixedWall { name: String, kind: &'static str },
     #[error(
-        "temperature {value} K for phase {name:?} is not allowed: expected a finite value > 0 K"
+        "temperature {} K for phase {name:?} is not allowed: expected {}", Num(*.value), limits::TEMPERATURE.describe()
     )]
     BadTemperature { name: String, value: f64 },
     #[error(
@@ -51,7 +53,7 @@ pub enum SolverError {
     NotAnEvolvingWall(String),
     #[error("phase {0:?} is not a FLUID phase")]
     NotAFluid(String),
-    #[error("heat source {value} W for phase {name:?} is not a finite number")]
+    #[error("heat source {} W for phase {name:?} is not allowed: expected {}", Num(*.value), limits::HEAT_SOURCE.describe())]
     BadHeatSource { name: String, value: f64 },
     #[error("state has {particles} particles, this case has {expected}")]
     SnapshotMismatch { particles: usize, expected: usize },
@@ -67,8 +69,26 @@ pub enum SolverError {
         what: String,
         count: usize,
     },
-    #[error("target time {target} s is before the current time {now} s")]
+    #[error("target time {} s is before the current time {} s", Num(*.target), Num(*.now))]
     TimeBackwards { target: f64, now: f64 },
+    #[error("time {} s is not a finite time ahead", Num(*.0))]
+    BadTime(f64),
+    /// A call that would take more substeps than the case allows; refused before any step.
+    #[error("advancing {} s needs {} substeps of {} s; at most {} are allowed in one call (limits.max_substeps, or the environment variable {}): take shorter steps, or raise the limit", Num(*.span), limits::count(*.needed), Num(*.dt), limits::count(*.limit as f64), limits::Limits::ENV_SUBSTEPS)]
+    TooManySubsteps {
+        span: f64,
+        dt: f64,
+        needed: f64,
+        limit: u64,
+    },
+    /// The fluid's stable step collapsed during a call.
+    #[error("the fluid's stable step fell to {} s at t = {} s: after {} substeps in this call (at most {}) the run stops rather than hang. Reduce dt_factor, raise sound_speed or refine dx", Num(*.dt), Num(*.time), .steps, .limit)]
+    StepCollapsed {
+        time: f64,
+        dt: f64,
+        steps: u64,
+        limit: u64,
+    },
 }
 
 /// Summary of the discretisation, for `check` and the benchmark.
@@ -92,7 +112,10 @@ pub struct Solver {
     conduction: Conduction,
     surfaces: Vec<WallSurface>,
     scale: f64,
-    time: f64,
+    /// Time since the case's start time [s]: kept relative to the start so that a run from a
+    /// large start time steps exactly as one from 0 (absolute time loses the last digits of
+    /// a small step at 1e9 s and whole steps at 1e16 s).
+    elapsed: f64,
     dt_max: f64,
     diffusion_time: f64,
     steps: u64,
@@ -154,7 +177,8 @@ pub struct Kinematics {
 /// The evolving state of a solver: enough to continue bit for bit from where it was taken.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Snapshot {
-    pub time: f64,
+    /// Time advanced since the case's start time [s].
+    pub elapsed: f64,
     pub steps: u64,
     pub temp: Vec<f64>,
     pub wall_energy: Vec<f64>,
@@ -163,13 +187,66 @@ pub struct Snapshot {
     pub kinematics: Option<Kinematics>,
 }
 
+impl SolverError {
+    /// Whether the call was refused before it changed anything (the solver is as it was).
+    pub fn changed_nothing(&self) -> bool {
+        !matches!(
+            self,
+            SolverError::Unstable { .. } | SolverError::StepCollapsed { .. }
+        )
+    }
+}
+
 impl Solver {
     /// Generates the particles of `case` and sets up the solver.
     pub fn new(case: Case) -> Result<Self, CaseError> {
         let parts = geometry::generate(&case)?;
+        // A phase no region fills would report NaN temperatures and zero-area walls.
+        let mut filled = vec![false; case.phases.len()];
+        for &p in &parts.phase {
+            filled[p as usize] = true;
+        }
+        if let Some(pi) = filled.iter().position(|f| !f) {
+            return Err(case.invalid(
+                &format!("phase[{pi}]"),
+                format!(
+                    "phase {:?} has no particles: no region fills it (remove the phase, or \
+                     give it a region)",
+                    case.phases[pi].name
+                ),
+            ));
+        }
         let s = Self::with_particles(case, parts);
+        s.check_time_step()?;
         s.check_hydrostatic_start()?;
         Ok(s)
+    }
+
+    /// The energy equation's step must be a usable number: a step that is zero or subnormal
+    /// (a huge conductivity over a tiny heat capacity) would never reach any time.
+    fn check_time_step(&self) -> Result<(), CaseError> {
+        if !self.case.simulation.energy_transport || self.dt_max.is_normal() {
+            return Ok(());
+        }
+        let p = &self.parts;
+        let h = self.case.simulation.h();
+        let worst = (0..p.len())
+            .filter(|&i| p.evolve[i])
+            .min_by(|&a, &b| {
+                let t = |i: usize| p.rho[i] * p.heat_cap[i] * h * h / p.heat_cond[i];
+                t(a).total_cmp(&t(b))
+            })
+            .map(|i| self.case.phases[p.phase[i] as usize].name.clone())
+            .unwrap_or_default();
+        Err(self.case.invalid(
+            "simulation.dx",
+            format!(
+                "the energy equation's stable step is {} s (dt_factor x rho cp h^2 / k, smallest \
+                 in phase {worst:?}): no run can advance with it. Check heat_cond, heat_cap, \
+                 rho_0 and dx",
+                Num(self.dt_max)
+            ),
+        ))
     }
 
     /// A fluid whose start in hydrostatic balance is already compressed past the bound that
@@ -199,11 +276,9 @@ impl Solver {
         let depth = f.pressure(phase, p.rho[i]) / (rho_0 * g);
         // 1 % compression at the bottom: c0^2 = 7 g H / (1.01^7 - 1), about (10 sqrt(g H))^2.
         let needed = 10.0 * (g * depth).sqrt();
-        Err(CaseError::Invalid {
-            origin: self.case.origin.clone(),
-            location: None,
-            key: "simulation.sound_speed".into(),
-            message: format!(
+        Err(self.case.invalid(
+            "simulation.sound_speed",
+            format!(
                 "{c0} m/s is too low for the {depth:.4} m deep column of phase {name:?}: at rest \
                  under gravity its bottom is compressed by {:+.1} %, past the {:.0} % a run stops \
                  at. Weakly-compressible SPH wants about 1 %: sound_speed >= 10 sqrt(g H) = \
@@ -214,7 +289,7 @@ impl Solver {
                 c0 = f.c0,
                 name = self.case.phases[phase].name,
             ),
-        })
+        ))
     }
 
     /// Sets up the solver on given particles (tests and tools that place particles themselves).
@@ -226,7 +301,7 @@ impl Solver {
         // Moving cases search neighbours in several passes a step: keep a list per sort.
         cells.keep_list(sim.fluid.is_some());
         let mut s = Solver {
-            time: sim.start_time,
+            elapsed: 0.0,
             kernel,
             cells,
             parts,
@@ -261,7 +336,7 @@ impl Solver {
                 x0[p.id[i] as usize] = p.position(i);
             }
             s.initial_positions = x0;
-            let t = s.time;
+            let t = s.time();
             s.move_walls(t);
         }
         // After the walls are where their motion has them at the start time (which may be
@@ -406,7 +481,7 @@ impl Solver {
             p.y[i] = dom.wrap(1, p.y[i]);
             p.z[i] = dom.wrap(2, p.z[i]);
         }
-        let t = self.time + dt;
+        let t = self.case.simulation.start_time + (self.elapsed + dt);
         self.move_walls(t);
         self.rebuild_neighbours();
         self.fluid_forces();
@@ -503,8 +578,14 @@ impl Solver {
         &self.conduction
     }
 
+    /// The simulation time [s]: the case's start time plus the time advanced.
     pub fn time(&self) -> f64 {
-        self.time
+        self.case.simulation.start_time + self.elapsed
+    }
+
+    /// Time advanced since the case's start time [s].
+    pub fn elapsed(&self) -> f64 {
+        self.elapsed
     }
 
     pub fn steps(&self) -> u64 {
@@ -645,7 +726,7 @@ impl Solver {
     /// temperatures meanwhile, so convection is not deferred, only the exchange).
     fn step_deferring(&mut self, dt: f64, defer: bool) {
         self.move_fluid(dt);
-        self.time += dt;
+        self.elapsed += dt;
         self.steps += 1;
         if self.case.simulation.energy_transport {
             self.energy_lag += dt;
@@ -700,8 +781,12 @@ impl Solver {
         let moving = self.fluid.as_ref();
         let problem = |i: usize| -> Option<String> {
             let t = p.temp[i];
-            if !t.is_finite() || t <= 0.0 {
-                return Some(format!("temperature {t} K"));
+            if !limits::TEMPERATURE.contains(t) {
+                return Some(format!(
+                    "temperature {} K, outside the physical range (0, {}] K",
+                    Num(t),
+                    Num(limits::TEMPERATURE.hi)
+                ));
             }
             let pos = p.position(i);
             if pos.iter().any(|x| !x.is_finite()) {
@@ -736,7 +821,7 @@ impl Solver {
         match bad.first() {
             None => Ok(()),
             Some((i, what)) => Err(SolverError::Unstable {
-                time: self.time,
+                time: self.time(),
                 id: p.id[*i],
                 phase: self.case.phases[p.phase[*i] as usize].name.clone(),
                 x: p.x[*i],
@@ -751,42 +836,81 @@ impl Solver {
     /// Advances to `target` in equal substeps no longer than the stable step, landing on it
     /// exactly. Returns the number of substeps taken.
     pub fn advance_to(&mut self, target: f64) -> Result<u64, SolverError> {
-        let span = target - self.time;
+        if !target.is_finite() {
+            return Err(SolverError::BadTime(target));
+        }
+        let now = self.time();
+        let span = target - now;
         if span < 0.0 {
             // Round-off in a caller's time bookkeeping is not an error.
             if span > -1e-12 * target.abs().max(1.0) {
-                self.time = target;
                 return Ok(0);
             }
-            return Err(SolverError::TimeBackwards {
-                target,
-                now: self.time,
-            });
+            return Err(SolverError::TimeBackwards { target, now });
         }
-        if span == 0.0 {
+        self.advance_elapsed(target - self.case.simulation.start_time)
+    }
+
+    /// Advances by `span` [s] from the current time (an FMI communication step): the same
+    /// substeps, to the bit, whatever the absolute time.
+    pub fn advance_by(&mut self, span: f64) -> Result<u64, SolverError> {
+        if !(span.is_finite() && span >= 0.0) {
+            return Err(SolverError::BadTime(span));
+        }
+        self.advance_elapsed(self.elapsed + span)
+    }
+
+    /// Advances the time since the start to `goal`, within the case's substep budget.
+    fn advance_elapsed(&mut self, goal: f64) -> Result<u64, SolverError> {
+        let span = goal - self.elapsed;
+        if span <= 0.0 {
             return Ok(0);
         }
+        let limit = self.case.limits.max_substeps;
+        let too_many = |dt: f64, needed: f64| SolverError::TooManySubsteps {
+            span,
+            dt,
+            needed,
+            limit,
+        };
         if self.fluid.is_some() {
             // The fluid's bounds change with the flow: choose each step anew, in equal parts
             // of what is left so the last one lands on the target.
+            let first = self.stable_step();
+            let needed = (span / first).ceil();
+            if !(needed <= limit as f64) {
+                return Err(too_many(first, needed));
+            }
             let mut steps = 0;
-            while target - self.time > 0.0 {
-                let left = target - self.time;
+            while goal - self.elapsed > 0.0 {
+                let left = goal - self.elapsed;
                 let n = (left / self.stable_step()).ceil().max(1.0);
                 let dt = if n <= 1.0 { left } else { left / n };
+                if steps >= limit || self.elapsed + dt == self.elapsed {
+                    return Err(SolverError::StepCollapsed {
+                        time: self.time(),
+                        dt,
+                        steps,
+                        limit,
+                    });
+                }
                 self.moving_step(dt)?;
                 steps += 1;
             }
             self.catch_up_energy();
-            self.time = target;
+            self.elapsed = goal;
             return Ok(steps);
         }
-        let n = (span / self.dt_max).ceil().max(1.0) as u64;
+        let needed = (span / self.dt_max).ceil().max(1.0);
+        if !(needed <= limit as f64) {
+            return Err(too_many(self.dt_max, needed));
+        }
+        let n = needed as u64;
         let dt = span / n as f64;
         for _ in 0..n {
             self.step(dt);
         }
-        self.time = target;
+        self.elapsed = goal;
         // Conduction keeps a maximum principle; this catches what reaches it from outside.
         self.check_health()?;
         Ok(n)
@@ -894,7 +1018,7 @@ impl Solver {
         if !phase.kind.is_wall() || !phase.evolve_temp {
             return Err(SolverError::NotAnEvolvingWall(name.to_string()));
         }
-        if !watts.is_finite() {
+        if !limits::HEAT_SOURCE.contains(watts) {
             return Err(SolverError::BadHeatSource {
                 name: name.to_string(),
                 value: watts,
@@ -917,7 +1041,7 @@ impl Solver {
     /// The evolving state, for rolling back (FMI get/set state).
     pub fn snapshot(&self) -> Snapshot {
         Snapshot {
-            time: self.time,
+            elapsed: self.elapsed,
             steps: self.steps,
             temp: self.parts.temp.clone(),
             wall_energy: self.wall_energy.clone(),
@@ -983,7 +1107,7 @@ impl Solver {
             p.rho.copy_from_slice(&k.rho);
             p.pressure.copy_from_slice(&k.pressure);
         }
-        self.time = s.time;
+        self.elapsed = s.elapsed;
         self.steps = s.steps;
         // Snapshots are taken with the energy equation up to date; a run that failed half
         // way may have left some of its time pending.
@@ -1015,9 +1139,16 @@ impl Solver {
             .enumerate()
             .map(|(k, s)| {
                 let (t_mean, _, _) = phase_temperatures(&self.parts, s.phase);
-                let q = flows[k] / s.area;
-                let t_surface = s.t_surface(temp);
-                let t_ref = s.t_ref(temp);
+                // A dry wall (nothing within a kernel support) has no area, no surface and no
+                // surroundings: its flux is 0, its surface its mean temperature and its
+                // reference its surface, never NaN.
+                let q = if s.area > 0.0 { flows[k] / s.area } else { 0.0 };
+                let t_surface = Some(s.t_surface(temp))
+                    .filter(|t| t.is_finite())
+                    .unwrap_or(t_mean);
+                let t_ref = Some(s.t_ref(temp))
+                    .filter(|t| t.is_finite())
+                    .unwrap_or(t_surface);
                 WallMonitor {
                     name: self.case.phases[s.phase as usize].name.clone(),
                     heat_flow: flows[k],
@@ -1054,7 +1185,7 @@ impl Solver {
             })
             .collect();
         Monitors {
-            time: self.time,
+            time: self.time(),
             thermal_energy: self.parts.thermal_energy(),
             stored_energy: self.parts.stored_energy(),
             walls,

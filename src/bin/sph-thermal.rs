@@ -1,6 +1,7 @@
 //! The command-line tool: `check`, `run` and `bench` a case. A thin layer over the library.
 
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -35,6 +36,14 @@ unsafe impl GlobalAlloc for CountingAlloc {
 #[global_allocator]
 static ALLOC: CountingAlloc = CountingAlloc;
 
+/// `println!` that returns an error instead of panicking when stdout is gone (`check CASE |
+/// head -1` closes the pipe after one line); `main` ends quietly on a broken pipe.
+macro_rules! say {
+    ($($arg:tt)*) => {
+        writeln!(std::io::stdout(), $($arg)*)?
+    };
+}
+
 fn reset_peak() {
     PEAK.store(CURRENT.load(Ordering::Relaxed), Ordering::Relaxed);
 }
@@ -47,9 +56,9 @@ fn reset_peak() {
 struct Cli {
     #[command(subcommand)]
     command: Command,
-    /// Worker threads (default: all cores).
-    #[arg(long, global = true)]
-    threads: Option<usize>,
+    /// Worker threads, 1 to 1024 (default: all cores).
+    #[arg(long, global = true, value_parser = clap::value_parser!(u16).range(1..=1024))]
+    threads: Option<u16>,
 }
 
 #[derive(Subcommand)]
@@ -106,7 +115,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     if let Some(n) = cli.threads {
         if let Err(e) = rayon::ThreadPoolBuilder::new()
-            .num_threads(n)
+            .num_threads(n as usize)
             .build_global()
         {
             eprintln!("error: cannot start {n} threads: {e}");
@@ -137,6 +146,13 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        Err(e)
+            if e.downcast_ref::<std::io::Error>()
+                .is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe) =>
+        {
+            // The reader stopped reading (`| head`): not an error of this tool.
+            ExitCode::SUCCESS
+        }
         Err(e) => {
             eprintln!("error: {e}");
             ExitCode::FAILURE
@@ -149,10 +165,12 @@ type Result<T> = std::result::Result<T, Box<dyn std::error::Error + Send + Sync>
 fn check(path: &Path, iterations: usize) -> Result<()> {
     let case = Case::load(path)?;
     let solver = Solver::new(case)?;
+    // The schedule a run would follow, checked as `run` checks it.
+    sph_thermal::run::plan(&solver)?;
     let info = solver.setup_info();
     let sim = &solver.case().simulation;
-    println!("case: {}", path.display());
-    println!(
+    say!("case: {}", path.display());
+    say!(
         "dimension {}D, dx = {} m, h = {} m ({} dx), kernel {:?}",
         sim.dimension,
         sim.dx,
@@ -161,7 +179,7 @@ fn check(path: &Path, iterations: usize) -> Result<()> {
         sim.kernel
     );
     let total: usize = info.particles_per_phase.iter().map(|p| p.1).sum();
-    println!("particles: {total}");
+    say!("particles: {total}");
     for ((name, n), phase) in info.particles_per_phase.iter().zip(&solver.case().phases) {
         let mode = if phase.kind.is_wall() {
             if phase.evolve_temp {
@@ -172,12 +190,12 @@ fn check(path: &Path, iterations: usize) -> Result<()> {
         } else {
             ""
         };
-        println!("  {name:<20} {:<10} {n:>10}{mode}", phase.kind.as_str());
+        say!("  {name:<20} {:<10} {n:>10}{mode}", phase.kind.as_str());
     }
     if !sim.energy_transport {
-        println!("energy_transport = false: the energy equation is not solved");
+        say!("energy_transport = false: the energy equation is not solved");
     } else {
-        println!(
+        say!(
             "pair interactions: {} ({:.1} per particle), laplacian correction {:.5}",
             info.pairs,
             info.pairs as f64 / total as f64,
@@ -195,18 +213,18 @@ fn check(path: &Path, iterations: usize) -> Result<()> {
             ", capped by the maximum-principle limit"
         };
         let thermal = if solver.is_moving() { "thermal " } else { "" };
-        println!(
+        say!(
             "{thermal}time step: {:.6e} s (dt_factor {} x min(rho cp h^2/k) = {materials:.6e} s{capped}); {steps} steps to the end time",
             info.dt, sim.dt_factor
         );
-        println!(
+        say!(
             "  maximum-principle limit: {:.6e} s (dt_factor {:.3})",
             pos,
             pos / info.diffusion_time
         );
         if iterations > 0 {
             let lim = solver.stability_limit(iterations);
-            println!(
+            say!(
                 "  measured stability limit (power iteration, {iterations} its): {:.6e} s (dt_factor {:.3})",
                 lim,
                 lim / info.diffusion_time
@@ -217,7 +235,7 @@ fn check(path: &Path, iterations: usize) -> Result<()> {
         // The fluid's bounds (acoustic, viscous, body force) change with the flow; at the
         // start, at rest, this is the step the run begins with.
         let dt = solver.stable_step();
-        println!(
+        say!(
             "moving fluid: first step {dt:.6e} s (acoustic, viscous, body-force and thermal bounds; c0 = {:.4} m/s), about {:.0} steps to the end time at that step",
             solver.sound_speed(),
             (sim.end_time - sim.start_time) / dt
@@ -225,7 +243,7 @@ fn check(path: &Path, iterations: usize) -> Result<()> {
         if sim.energy_transport {
             let every = sim.fluid.as_ref().map_or(1, |f| f.energy_every);
             let room = info.dt / dt;
-            println!(
+            say!(
                 "  energy equation every {every} fluid step(s); its own bound is {room:.0} first steps long{}",
                 if every == 1 && room >= 20.0 {
                     " (energy_every = 10 would save most of its cost)"
@@ -235,7 +253,7 @@ fn check(path: &Path, iterations: usize) -> Result<()> {
             );
         }
     }
-    println!(
+    say!(
         "memory: {:.1} MiB ({:.0} bytes per particle)",
         info.bytes as f64 / (1 << 20) as f64,
         info.bytes as f64 / total as f64
@@ -267,43 +285,47 @@ fn run(path: &Path, output: Option<PathBuf>, quiet: bool) -> Result<()> {
     bar.finish_and_clear();
     let secs = t0.elapsed().as_secs_f64();
     let n = solver.particles().len();
-    println!(
+    say!(
         "{} steps, {n} particles, {secs:.2} s ({:.3e} particle-steps/s)",
         summary.steps,
         (summary.steps as f64 * n as f64) / secs
     );
     if solver.is_moving() {
         let rebuilds = solver.neighbour_sorts() - sorts0;
-        println!(
+        say!(
             "neighbour list rebuilt {rebuilds} times ({:.1} steps a rebuild)",
             summary.steps as f64 / rebuilds.max(1) as f64
         );
         let energy = solver.energy_steps() - energy0;
         if energy > 0 && energy < summary.steps {
-            println!(
+            say!(
                 "energy equation advanced {energy} times ({:.1} fluid steps an energy step)",
                 summary.steps as f64 / energy as f64
             );
         }
     }
     let m = &summary.final_monitors;
-    println!(
+    say!(
         "t = {:.6e} s, thermal energy {:.6e} J",
-        m.time, m.thermal_energy
+        m.time,
+        m.thermal_energy
     );
     for w in &m.walls {
-        println!(
+        say!(
             "  wall {:<16} Q = {:+.4e} W  E = {:+.4e} J  T_mean = {:.4} K  A = {:.4e} m^2  q = {:+.4e} W/m^2  htc = {:.4e} W/m^2/K",
             w.name, w.heat_flow, w.energy, w.t_mean, w.area, w.heat_flux, w.htc
         );
     }
     for f in &m.fluids {
-        println!(
+        say!(
             "  fluid {:<15} T_mean = {:.4} K  T_min = {:.4} K  T_max = {:.4} K",
-            f.name, f.t_mean, f.t_min, f.t_max
+            f.name,
+            f.t_mean,
+            f.t_min,
+            f.t_max
         );
     }
-    println!(
+    say!(
         "wrote {}/monitors.csv and {} VTK files (particles.pvd)",
         out_dir.display(),
         summary.vtk_files
@@ -313,7 +335,7 @@ fn run(path: &Path, output: Option<PathBuf>, quiet: bool) -> Result<()> {
 
 fn fmu(case: &Path, output: &Path, binary: Option<PathBuf>) -> Result<()> {
     sph_thermal::fmi2::package::write_fmu(case, binary.as_deref(), output)?;
-    println!("wrote {}", output.display());
+    say!("wrote {}", output.display());
     Ok(())
 }
 
@@ -324,7 +346,7 @@ fn model_description(path: &Path, output: Option<PathBuf>) -> Result<()> {
     let xml = sph_thermal::fmi2::model_description::model_description(&case, &text, &name);
     match output {
         Some(p) => std::fs::write(p, xml)?,
-        None => print!("{xml}"),
+        None => write!(std::io::stdout(), "{xml}")?,
     }
     Ok(())
 }
@@ -341,7 +363,7 @@ fn bench(mut cases: Vec<PathBuf>, steps: Option<u64>, after: Option<f64>) -> Res
         cases = found;
     }
     let all = std::thread::available_parallelism().map_or(1, |n| n.get());
-    println!(
+    say!(
         "{:<28} {:>8} {:>10} {:>6} {:>7} {:>9} {:>14} {:>14} {:>10} {:>10}",
         "case",
         "threads",
@@ -388,7 +410,7 @@ fn bench(mut cases: Vec<PathBuf>, steps: Option<u64>, after: Option<f64>) -> Res
                 let secs = t0.elapsed().as_secs_f64();
                 let peak = PEAK.load(Ordering::Relaxed) - base;
                 let held = CURRENT.load(Ordering::Relaxed) - base;
-                println!(
+                say!(
                     "{:<28} {:>8} {:>10} {:>6} {:>7} {:>9.3} {:>14.4e} {:>14.4e} {:>10.0} {:>10.0}",
                     name,
                     threads,

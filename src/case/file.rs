@@ -17,6 +17,20 @@ pub struct CaseFile {
     pub phases: Vec<Spanned<PhaseFile>>,
     #[serde(default, rename = "region")]
     pub regions: Vec<Spanned<RegionFile>>,
+    #[serde(default)]
+    pub limits: Option<LimitsFile>,
+}
+
+/// `[limits]`: resource budgets (crate::limits), each optional.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LimitsFile {
+    #[serde(default)]
+    pub max_particles: Option<Spanned<i64>>,
+    #[serde(default)]
+    pub max_bytes: Option<Spanned<i64>>,
+    #[serde(default)]
+    pub max_substeps: Option<Spanned<i64>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -123,7 +137,7 @@ pub enum MotionFile {
         #[serde(default)]
         rows: Option<Vec<Vec<f64>>>,
         #[serde(default)]
-        file: Option<String>,
+        file: Option<Spanned<String>>,
     },
 }
 

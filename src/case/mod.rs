@@ -448,6 +448,15 @@ pub struct Region {
     pub temp_init: Option<Expr>,
 }
 
+/// A file a case refers to: the key that names it, where its string sits in the case text
+/// (so a packed copy of the case can be rewritten to point elsewhere) and the resolved path.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FileRef {
+    pub key: String,
+    pub span: std::ops::Range<usize>,
+    pub path: PathBuf,
+}
+
 /// A validated case.
 #[derive(Debug, Clone)]
 pub struct Case {
@@ -456,6 +465,13 @@ pub struct Case {
     pub domain: Domain,
     pub phases: Vec<Phase>,
     pub regions: Vec<Region>,
+    /// Resource budgets (`[limits]`, environment overrides applied).
+    pub limits: crate::limits::Limits,
+    /// Every file the case refers to, in the order met (packaging copies them).
+    pub files: Vec<FileRef>,
+    /// Where keys that later stages report on sit in the case file (`region[2]`,
+    /// `region[2].temp_init`, `simulation.sound_speed`, ...), for [`Case::invalid`].
+    pub locations: Vec<(String, Location)>,
     /// Where relative paths in the case (CSV files, output directory) are resolved from.
     pub base_dir: PathBuf,
     /// Name used in messages (the file name, or `<string>`).
@@ -475,11 +491,35 @@ impl Case {
 
     /// Parses and validates a case from TOML text; relative paths resolve against `base_dir`.
     pub fn from_toml(src: &str, origin: &str, base_dir: &Path) -> Result<Case, CaseError> {
+        Self::parse(src, origin, base_dir, false)
+    }
+
+    /// As [`Self::from_toml`], for a case that must not reach outside `base_dir` (an FMU's
+    /// resources): files it names must lie below that folder.
+    pub fn from_toml_confined(src: &str, origin: &str, base_dir: &Path) -> Result<Case, CaseError> {
+        Self::parse(src, origin, base_dir, true)
+    }
+
+    fn parse(src: &str, origin: &str, base_dir: &Path, confined: bool) -> Result<Case, CaseError> {
         let raw: file::CaseFile = toml::from_str(src).map_err(|e| CaseError::Parse {
             origin: origin.to_string(),
             message: e.to_string(),
         })?;
-        validate::validate(raw, src, origin, base_dir)
+        validate::validate(raw, src, origin, base_dir, confined)
+    }
+
+    /// An error about `key` of this case, located where validation saw the key.
+    pub fn invalid(&self, key: &str, message: impl Into<String>) -> CaseError {
+        CaseError::Invalid {
+            origin: self.origin.clone(),
+            location: self
+                .locations
+                .iter()
+                .find(|(k, _)| k == key)
+                .map(|(_, l)| l.clone()),
+            key: key.to_string(),
+            message: message.into(),
+        }
     }
 
     pub fn phase_index(&self, name: &str) -> Option<usize> {

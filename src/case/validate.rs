@@ -8,6 +8,8 @@ use toml::Spanned;
 use super::error::{CaseError, Reporter};
 use super::file::{AxisName, CaseFile, RegionFile, ShapeKind};
 use super::{Axis, Case, Domain, Expr, Field, Output, Phase, PhaseKind, Region, Shape, Simulation};
+use crate::limits::{self, Limits, Range};
+use crate::Num;
 
 type Result<T> = std::result::Result<T, CaseError>;
 
@@ -24,9 +26,19 @@ impl Reporter<'_> {
             Err(self.at(
                 span(v),
                 key,
-                format!("{x} is not allowed: expected a finite value > 0 {unit}"),
+                format!(
+                    "{} is not allowed: expected a finite value > 0 {unit}",
+                    Num(x)
+                ),
             ))
         }
+    }
+
+    /// A value within a stated physical range (`crate::limits`).
+    fn ranged(&self, v: &Spanned<f64>, key: &str, range: Range) -> Result<f64> {
+        range
+            .check(*v.get_ref())
+            .map_err(|msg| self.at(span(v), key, msg))
     }
 
     fn finite(&self, v: &Spanned<f64>, key: &str) -> Result<f64> {
@@ -34,7 +46,7 @@ impl Reporter<'_> {
         if x.is_finite() {
             Ok(x)
         } else {
-            Err(self.at(span(v), key, format!("{x} is not a finite number")))
+            Err(self.at(span(v), key, format!("{} is not a finite number", Num(x))))
         }
     }
 
@@ -60,6 +72,133 @@ impl Reporter<'_> {
     }
 }
 
+/// Why a relative path does not stay below the folder it is resolved from (`Err`), if so.
+fn inside(path: &Path) -> std::result::Result<(), &'static str> {
+    use std::path::Component;
+    for c in path.components() {
+        match c {
+            Component::Normal(_) | Component::CurDir => {}
+            Component::ParentDir => return Err("climbs out of its folder with '..'"),
+            Component::RootDir | Component::Prefix(_) => return Err("is an absolute path"),
+        }
+    }
+    Ok(())
+}
+
+/// Resolves a file the case refers to against `base_dir`, records it (for packaging) and
+/// checks it exists. A confined case (an FMU's resources) may only name files below its own
+/// folder.
+fn referenced_file(
+    r: &Reporter,
+    ctx: &mut Context,
+    file: &Spanned<String>,
+    key: String,
+) -> Result<std::path::PathBuf> {
+    let rel = Path::new(file.get_ref());
+    if file.get_ref().trim().is_empty() {
+        return Err(r.at(span(file), key, "is empty: expected a file path"));
+    }
+    if ctx.confined {
+        if let Err(why) = inside(rel) {
+            return Err(r.at(
+                span(file),
+                key,
+                format!(
+                    "{:?} {why}: a packed case may only refer to files in its own resources \
+                     folder",
+                    file.get_ref()
+                ),
+            ));
+        }
+    }
+    let path = ctx.base_dir.join(rel);
+    if !path.is_file() {
+        return Err(r.at(
+            span(file),
+            key,
+            format!("{} does not exist or is not a file", path.display()),
+        ));
+    }
+    ctx.locate(key.clone(), file.span());
+    ctx.files.push(super::FileRef {
+        key,
+        span: file.span(),
+        path: path.clone(),
+    });
+    Ok(path)
+}
+
+/// What validation carries from key to key: where files resolve, whether they must stay
+/// there, and the files found so far.
+struct Context<'a> {
+    base_dir: &'a Path,
+    confined: bool,
+    files: Vec<super::FileRef>,
+    locations: Vec<(String, super::Location)>,
+    src: &'a str,
+}
+
+impl Context<'_> {
+    /// Remembers where `key` sits, for errors found after validation (`Case::invalid`).
+    fn locate(&mut self, key: impl Into<String>, at: std::ops::Range<usize>) {
+        let l = super::Location::from_offset(self.src, at.start);
+        self.locations.push((key.into(), l));
+    }
+}
+
+/// The case's `[limits]`, each overridden by its environment variable when that is set.
+fn validate_limits(r: &Reporter, l: Option<&super::file::LimitsFile>) -> Result<Limits> {
+    let mut out = Limits::default();
+    let fields: [(&str, &str, Option<&Spanned<i64>>, &mut u64); 3] = [
+        (
+            "limits.max_particles",
+            Limits::ENV_PARTICLES,
+            l.and_then(|l| l.max_particles.as_ref()),
+            &mut out.max_particles,
+        ),
+        (
+            "limits.max_bytes",
+            Limits::ENV_BYTES,
+            l.and_then(|l| l.max_bytes.as_ref()),
+            &mut out.max_bytes,
+        ),
+        (
+            "limits.max_substeps",
+            Limits::ENV_SUBSTEPS,
+            l.and_then(|l| l.max_substeps.as_ref()),
+            &mut out.max_substeps,
+        ),
+    ];
+    for (key, env, value, slot) in fields {
+        if let Some(v) = value {
+            let n = *v.get_ref();
+            if n <= 0 {
+                return Err(r.at(
+                    span(v),
+                    key,
+                    format!("{n} is not allowed: expected a whole number > 0"),
+                ));
+            }
+            *slot = n as u64;
+        }
+        if let Ok(text) = std::env::var(env) {
+            *slot = text
+                .trim()
+                .parse::<u64>()
+                .ok()
+                .filter(|&n| n > 0)
+                .ok_or_else(|| {
+                    r.at(
+                        None,
+                        key,
+                        format!("environment variable {env} = {text:?} is not a whole number > 0"),
+                    )
+                })?;
+        }
+    }
+    Ok(out)
+}
+
 /// Phase names become FMI variable names (`oil.T_mean`): identifiers only.
 fn is_identifier(name: &str) -> bool {
     let mut chars = name.chars();
@@ -67,11 +206,31 @@ fn is_identifier(name: &str) -> bool {
         && chars.all(|c| c.is_ascii_alphanumeric() || c == '_')
 }
 
-pub(super) fn validate(raw: CaseFile, src: &str, origin: &str, base_dir: &Path) -> Result<Case> {
+pub(super) fn validate(
+    raw: CaseFile,
+    src: &str,
+    origin: &str,
+    base_dir: &Path,
+    confined: bool,
+) -> Result<Case> {
     let r = Reporter {
         origin: origin.to_string(),
         src,
     };
+    let mut ctx = Context {
+        base_dir,
+        confined,
+        files: Vec::new(),
+        locations: Vec::new(),
+        src,
+    };
+    let s = &raw.simulation;
+    ctx.locate("simulation.dx", s.dx.span());
+    // The speed of sound, where it is set (or derived from ref_velocity).
+    if let Some(v) = s.sound_speed.as_ref().or(s.ref_velocity.as_ref()) {
+        ctx.locate("simulation.sound_speed", v.span());
+    }
+    let limits = validate_limits(&r, raw.limits.as_ref())?;
     let s = &raw.simulation;
 
     let dimension = match *s.dimension.get_ref() {
@@ -94,7 +253,25 @@ pub(super) fn validate(raw: CaseFile, src: &str, origin: &str, base_dir: &Path) 
         return Err(r.at(
             span(&s.end_time),
             "simulation.end_time",
-            format!("{end_time} s is not after simulation.start_time = {start_time} s"),
+            format!(
+                "{} s is not after simulation.start_time = {} s",
+                Num(end_time),
+                Num(start_time)
+            ),
+        ));
+    }
+    if !limits::resolves(start_time, end_time - start_time) {
+        return Err(r.at(
+            span(&s.end_time),
+            "simulation.end_time",
+            format!(
+                "the run from {} s to {} s cannot be resolved in double precision: at that \
+                 start time the duration is off by more than {} of itself (keep times closer \
+                 to 0, e.g. start at 0)",
+                Num(start_time),
+                Num(end_time),
+                Num(limits::TIME_RESOLUTION)
+            ),
         ));
     }
     let h_factor = match &s.h_factor {
@@ -141,12 +318,28 @@ pub(super) fn validate(raw: CaseFile, src: &str, origin: &str, base_dir: &Path) 
     };
     let fluid = if s.fluid_dynamics.unwrap_or(false) {
         let gravity = match &s.gravity {
-            Some(g) => r.vector(g, "simulation.gravity", dimension)?,
+            Some(g) => {
+                let v = r.vector(g, "simulation.gravity", dimension)?;
+                if let Some(bad) = v.iter().find(|x| !limits::GRAVITY.contains(**x)) {
+                    return Err(r.at(
+                        span(g),
+                        "simulation.gravity",
+                        format!(
+                            "component {} is not allowed: expected {}",
+                            Num(*bad),
+                            limits::GRAVITY.describe()
+                        ),
+                    ));
+                }
+                v
+            }
             None => [0.0; 3],
         };
         let sound_speed = match (&s.sound_speed, &s.ref_velocity) {
-            (Some(c), _) => r.positive(c, "simulation.sound_speed", "m/s")?,
-            (None, Some(v)) => 10.0 * r.positive(v, "simulation.ref_velocity", "m/s")?,
+            (Some(c), _) => r.ranged(c, "simulation.sound_speed", limits::SOUND_SPEED)?,
+            (None, Some(v)) => {
+                10.0 * r.ranged(v, "simulation.ref_velocity", limits::SOUND_SPEED)?
+            }
             (None, None) => {
                 return Err(r.at(
                     None,
@@ -275,6 +468,7 @@ pub(super) fn validate(raw: CaseFile, src: &str, origin: &str, base_dir: &Path) 
     }
     let mut phases: Vec<Phase> = Vec::with_capacity(raw.phases.len());
     for (i, p) in raw.phases.iter().enumerate() {
+        ctx.locate(format!("phase[{i}]"), p.span());
         let p = p.get_ref();
         let key = |k: &str| format!("phase[{i}].{k}");
         let name = p.name.get_ref();
@@ -304,14 +498,7 @@ pub(super) fn validate(raw: CaseFile, src: &str, origin: &str, base_dir: &Path) 
             (None, PhaseKind::Fluid) => true,
             (None, _) => false,
         };
-        let temp_0 = *p.temp_0.get_ref();
-        if !(temp_0.is_finite() && temp_0 > 0.0) {
-            return Err(r.at(
-                span(&p.temp_0),
-                key("temp_0"),
-                format!("{temp_0} K is not allowed: expected an absolute temperature > 0 K"),
-            ));
-        }
+        let temp_0 = r.ranged(&p.temp_0, &key("temp_0"), limits::TEMPERATURE)?;
         let dyn_visc = match (&p.dyn_visc, p.kind) {
             (Some(v), PhaseKind::Fluid) => {
                 use super::file::{ViscosityFile, ViscosityLawFile};
@@ -351,9 +538,12 @@ pub(super) fn validate(raw: CaseFile, src: &str, origin: &str, base_dir: &Path) 
                     }
                     l => l.at(temp_0),
                 };
-                if !(raw.is_finite() && raw >= 0.0) {
+                if !limits::VISCOSITY.contains(raw) {
                     return Err(bad(format!(
-                        "gives {raw} Pa s at temp_0 = {temp_0} K: expected a dynamic viscosity >= 0 Pa s"
+                        "gives {} Pa s at temp_0 = {} K: expected a dynamic viscosity, {}",
+                        Num(raw),
+                        Num(temp_0),
+                        limits::VISCOSITY.describe()
                     )));
                 }
                 law
@@ -375,7 +565,7 @@ pub(super) fn validate(raw: CaseFile, src: &str, origin: &str, base_dir: &Path) 
                 &key("motion"),
                 dimension,
                 simulation.start_time,
-                base_dir,
+                &mut ctx,
             )?),
             (Some(m), kind) => {
                 return Err(r.at(
@@ -400,10 +590,10 @@ pub(super) fn validate(raw: CaseFile, src: &str, origin: &str, base_dir: &Path) 
             dyn_visc,
             name: name.clone(),
             kind: p.kind,
-            rho_0: r.positive(&p.rho_0, &key("rho_0"), "kg/m^3")?,
+            rho_0: r.ranged(&p.rho_0, &key("rho_0"), limits::DENSITY)?,
             temp_0,
-            heat_cap: r.positive(&p.heat_cap, &key("heat_cap"), "J/kg/K")?,
-            heat_cond: r.positive(&p.heat_cond, &key("heat_cond"), "W/m/K")?,
+            heat_cap: r.ranged(&p.heat_cap, &key("heat_cap"), limits::HEAT_CAP)?,
+            heat_cond: r.ranged(&p.heat_cond, &key("heat_cond"), limits::HEAT_COND)?,
             evolve_temp,
         });
     }
@@ -424,7 +614,7 @@ pub(super) fn validate(raw: CaseFile, src: &str, origin: &str, base_dir: &Path) 
             &phases,
             &simulation,
             &domain,
-            base_dir,
+            &mut ctx,
         )?);
     }
 
@@ -434,6 +624,9 @@ pub(super) fn validate(raw: CaseFile, src: &str, origin: &str, base_dir: &Path) 
         domain,
         phases,
         regions,
+        limits,
+        files: ctx.files,
+        locations: ctx.locations,
         base_dir: base_dir.to_path_buf(),
         origin: origin.to_string(),
     })
@@ -495,12 +688,42 @@ fn validate_output(
         None if sim.energy_transport => vec![Field::Temperature],
         None => vec![],
     };
+    // Output a run would write: bounded, with the count in the refusal.
+    let bounded = |v: &Spanned<f64>, key: &str, max: f64, what: &str| -> Result<f64> {
+        let dt = r.positive(v, key, "s")?;
+        let n = duration / dt;
+        if n > max {
+            return Err(r.at(
+                span(v),
+                key,
+                format!(
+                    "{} s over the {} s run gives {} {what}: at most {} are allowed (choose a \
+                     longer interval)",
+                    Num(dt),
+                    Num(duration),
+                    limits::count(n.ceil()),
+                    limits::count(max)
+                ),
+            ));
+        }
+        Ok(dt)
+    };
     let vtk_interval = match &o.vtk_interval {
-        Some(v) => Some(r.positive(v, "output.vtk_interval", "s")?),
+        Some(v) => Some(bounded(
+            v,
+            "output.vtk_interval",
+            limits::MAX_VTK_FILES,
+            "VTK files",
+        )?),
         None => None,
     };
     let monitor_interval = match &o.monitor_interval {
-        Some(v) => r.positive(v, "output.monitor_interval", "s")?,
+        Some(v) => bounded(
+            v,
+            "output.monitor_interval",
+            limits::MAX_MONITOR_ROWS,
+            "monitor rows",
+        )?,
         None => duration / 100.0,
     };
     let directory = o.directory.clone().unwrap_or_else(|| "output".into());
@@ -509,6 +732,16 @@ fn validate_output(
             None,
             "output.directory",
             "is empty: expected a directory path",
+        ));
+    }
+    if let Err(why) = inside(Path::new(&directory)) {
+        return Err(r.at(
+            None,
+            "output.directory",
+            format!(
+                "{directory:?} {why}: output goes to a folder below the case file's (use the \
+                 command line's -o to write elsewhere)"
+            ),
         ));
     }
     Ok(Output {
@@ -531,7 +764,24 @@ fn validate_domain(r: &Reporter, raw: &CaseFile, sim: &Simulation) -> Result<Dom
                 "domain.hi",
                 format!(
                     "component {a} ({}) is not above domain.lo ({})",
-                    hi[a], lo[a]
+                    Num(hi[a]),
+                    Num(lo[a])
+                ),
+            ));
+        }
+        let spacings = (hi[a] - lo[a]) / sim.dx;
+        if !(spacings <= limits::MAX_SPACINGS_PER_AXIS) {
+            return Err(r.at(
+                span(&d.hi),
+                "domain.hi",
+                format!(
+                    "the domain spans {} particle spacings along axis {a} ({} m at dx = {} m): \
+                     at most {} are supported. Fit the domain to the geometry, or check the \
+                     units of dx and the domain",
+                    limits::count(spacings),
+                    Num(hi[a] - lo[a]),
+                    Num(sim.dx),
+                    limits::count(limits::MAX_SPACINGS_PER_AXIS)
                 ),
             ));
         }
@@ -579,10 +829,14 @@ fn validate_region(
     phases: &[Phase],
     sim: &Simulation,
     domain: &Domain,
-    base_dir: &Path,
+    ctx: &mut Context,
 ) -> Result<Region> {
     let g = reg.get_ref();
     let key = |k: &str| format!("region[{i}].{k}");
+    ctx.locate(format!("region[{i}]"), reg.span());
+    if let Some(e) = &g.temp_init {
+        ctx.locate(key("temp_init"), e.span());
+    }
     let dim = sim.dimension;
     let shape_name = match g.shape {
         ShapeKind::Box => "box",
@@ -718,14 +972,7 @@ fn validate_region(
         },
         ShapeKind::Csv => {
             let f = g.file.as_ref().ok_or_else(|| need("file"))?;
-            let path = base_dir.join(f.get_ref());
-            if !path.is_file() {
-                return Err(r.at(
-                    span(f),
-                    key("file"),
-                    format!("{} does not exist or is not a file", path.display()),
-                ));
-            }
+            let path = referenced_file(r, ctx, f, key("file"))?;
             Shape::Csv { path }
         }
     };
@@ -817,24 +1064,32 @@ fn motion(
     key: &str,
     dimension: usize,
     start: f64,
-    base_dir: &Path,
+    ctx: &mut Context,
 ) -> Result<super::Motion> {
     use super::file::MotionFile;
     use super::Motion;
     let at = span(m);
     let vector = |v: &[f64], k: &str| r.vector(&Spanned::new(m.span(), v.to_vec()), k, dimension);
     Ok(match m.get_ref() {
-        MotionFile::Translation { velocity } => Motion::Translation {
-            velocity: vector(velocity, &format!("{key}.translation.velocity"))?,
-            start,
-        },
-        MotionFile::Rotation { center, rpm, axis } => {
-            if !rpm.is_finite() {
+        MotionFile::Translation { velocity } => {
+            let k = format!("{key}.translation.velocity");
+            let velocity = vector(velocity, &k)?;
+            if let Some(bad) = velocity.iter().find(|v| !limits::VELOCITY.contains(**v)) {
                 return Err(r.at(
                     at,
-                    format!("{key}.rotation.rpm"),
-                    format!("{rpm} is not a finite speed"),
+                    k,
+                    format!(
+                        "component {} is not allowed: expected {}",
+                        Num(*bad),
+                        limits::VELOCITY.describe()
+                    ),
                 ));
+            }
+            Motion::Translation { velocity, start }
+        }
+        MotionFile::Rotation { center, rpm, axis } => {
+            if let Err(msg) = limits::RPM.check(*rpm) {
+                return Err(r.at(at, format!("{key}.rotation.rpm"), msg));
             }
             Motion::Rotation {
                 center: vector(center, &format!("{key}.rotation.center"))?,
@@ -859,7 +1114,8 @@ fn motion(
             let rows: Vec<Vec<f64>> = match (rows, file) {
                 (Some(rows), None) => rows.clone(),
                 (None, Some(f)) => {
-                    read_pose_table(r, at.clone(), &k, &base_dir.join(f), dimension)?
+                    let path = referenced_file(r, ctx, f, format!("{k}.file"))?;
+                    read_pose_table(r, at.clone(), &k, &path, dimension)?
                 }
                 _ => {
                     return Err(r.at(

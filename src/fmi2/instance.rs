@@ -15,7 +15,9 @@ use super::state::State;
 use super::types::*;
 use super::variables::{variables, Causality, Property, Role, Variable};
 use crate::case::Case;
+use crate::limits;
 use crate::solver::{Snapshot, Solver};
+use crate::Num;
 
 /// A failed call: the status to return and the message to log.
 #[derive(Debug, Clone, PartialEq)]
@@ -178,17 +180,27 @@ pub struct Instance {
     time: f64,
 }
 
-/// Turns an FMI resource location (a `file:` URI, percent-encoded, or a plain path) into a
-/// directory.
+/// Turns an FMI resource location (a `file:` URI, percent-encoded, as FMI 2.0 prescribes)
+/// into a directory. Anything else is refused by name: an empty location would load
+/// `./case.toml` from wherever the host happens to run, and `http://` is no folder.
 pub fn resource_dir(location: &str) -> Result<PathBuf, String> {
-    if location.starts_with("file:") {
-        let u = url::Url::parse(location)
-            .map_err(|e| format!("resource location {location:?} is not a valid URI: {e}"))?;
-        u.to_file_path()
-            .map_err(|_| format!("resource location {location:?} is not a local file URI"))
-    } else {
-        Ok(PathBuf::from(location))
+    if location.trim().is_empty() {
+        return Err(
+            "fmuResourceLocation is empty: expected the file: URI of the FMU's resources folder"
+                .into(),
+        );
     }
+    let u = url::Url::parse(location).map_err(|e| {
+        format!("fmuResourceLocation {location:?} is not a URI ({e}): expected file:///path/to/resources")
+    })?;
+    if u.scheme() != "file" {
+        return Err(format!(
+            "fmuResourceLocation {location:?} has scheme {:?}: this FMU reads its resources from a local folder (file: URI)",
+            u.scheme()
+        ));
+    }
+    u.to_file_path()
+        .map_err(|_| format!("fmuResourceLocation {location:?} is not a local file URI"))
 }
 
 impl Instance {
@@ -216,7 +228,8 @@ impl Instance {
                 format!("GUID mismatch: the importer expects {guid_expected}, the case in {} gives {actual} (the FMU's files do not belong together)", path.display()),
             ));
         }
-        let case = match Case::from_toml(&text, &path.display().to_string(), resources) {
+        // Files the case names must lie in the FMU's own resources folder.
+        let case = match Case::from_toml_confined(&text, &path.display().to_string(), resources) {
             Ok(c) => c,
             Err(e) => return Err((logger, format!("invalid case: {e}"))),
         };
@@ -267,7 +280,8 @@ impl Instance {
         // A solver built with the same materials and start is rewound instead of rebuilt.
         let rewound = match (self.solver.take(), &self.initial) {
             (Some(mut solver), Some(initial))
-                if self.built_with == self.materials && initial.time == self.start_time =>
+                if self.built_with == self.materials
+                    && solver.case().simulation.start_time == self.start_time =>
             {
                 let ok = solver.restore(initial).is_ok() && self.apply_inputs(&mut solver).is_ok();
                 ok.then_some(solver)
@@ -275,8 +289,8 @@ impl Instance {
             _ => None,
         };
         self.solver = rewound;
-        if self.solver.is_some() {
-            self.refresh_outputs(None);
+        if self.solver.is_some() && self.refresh_outputs(None).is_err() {
+            self.solver = None; // rebuilt when next needed
         }
     }
 
@@ -330,7 +344,7 @@ impl Instance {
             self.apply_inputs(&mut solver)?;
             self.built_with = self.materials.clone();
             self.solver = Some(solver);
-            self.refresh_outputs(None);
+            self.refresh_outputs(None)?;
         }
         Ok(self.solver.as_mut().expect("built above"))
     }
@@ -368,9 +382,14 @@ impl Instance {
     }
 
     /// Recomputes every output from the solver. `step`: wall energies before the last
-    /// communication step and its length, for step-averaged heat flows.
-    fn refresh_outputs(&mut self, step: Option<(&[f64], f64)>) {
-        let Some(solver) = &self.solver else { return };
+    /// communication step and its length, for step-averaged heat flows. An output that is not
+    /// a finite number fails the call (naming it) and leaves the previous outputs in place:
+    /// no importer ever reads inf or NaN from this FMU.
+    fn refresh_outputs(&mut self, step: Option<(&[f64], f64)>) -> CallResult {
+        let Some(solver) = &self.solver else {
+            return Ok(());
+        };
+        let mut outputs = self.outputs.clone();
         let m = solver.monitors();
         let wall_index = |phase: usize| {
             m.walls
@@ -420,8 +439,19 @@ impl Instance {
                 Role::FluidTMax(p) => m.fluids[fluid_index(p)].t_max,
                 Role::StoredEnergy => m.stored_energy,
             };
-            self.outputs[v.vr as usize] = value;
+            if !value.is_finite() {
+                return Err(CallError::failed(format!(
+                    "output {} is {value} at t = {} s: the model has left the range it can \
+                     represent (check the inputs and heat sources); the outputs keep their last \
+                     finite values",
+                    v.name,
+                    Num(solver.time())
+                )));
+            }
+            outputs[v.vr as usize] = value;
         }
+        self.outputs = outputs;
+        Ok(())
     }
 
     fn heat_flow(&self, m: &crate::Monitors, wall: usize, step: Option<(&[f64], f64)>) -> f64 {
@@ -436,7 +466,8 @@ impl Instance {
     pub fn setup_experiment(&mut self, start: f64, stop: Option<f64>) -> CallResult {
         if !start.is_finite() {
             return Err(CallError::refused(format!(
-                "startTime = {start} is not finite"
+                "startTime = {} is not finite",
+                Num(start)
             )));
         }
         if let Some(t) = stop {
@@ -465,7 +496,7 @@ impl Instance {
         let solver = self.solver()?;
         let t = solver.time();
         self.time = t;
-        self.refresh_outputs(None);
+        self.refresh_outputs(None)?;
         self.state = State::StepComplete;
         Ok(())
     }
@@ -514,22 +545,13 @@ impl Instance {
                 }
                 _ => {}
             }
-            let ok = match v.role {
-                Role::WallHeatIn(_) => x.is_finite(),
-                Role::Param(_, Property::Temp0) | Role::WallT(_) => x.is_finite() && x > 0.0,
-                _ => x.is_finite() && x > 0.0,
-            };
-            if !ok {
-                let expected = match v.role {
-                    Role::WallHeatIn(_) => "a finite heat flow [W]",
-                    Role::WallT(_) | Role::Param(_, Property::Temp0) => {
-                        "an absolute temperature > 0 K"
-                    }
-                    _ => "a finite value > 0",
-                };
+            let range = v.role.accepted();
+            if !range.contains(x) {
                 return Err(CallError::refused(format!(
-                    "{} = {x} rejected: expected {expected}",
-                    v.name
+                    "{} = {} rejected: expected {}",
+                    v.name,
+                    Num(x),
+                    range.describe()
                 )));
             }
         }
@@ -575,27 +597,43 @@ impl Instance {
                 self.time
             )));
         }
+        if !limits::resolves(self.time, h) {
+            return Err(CallError::refused(format!(
+                "communicationStepSize = {} at t = {} s cannot be resolved in double \
+                 precision: t + h differs from the step by more than {} of it (start the \
+                 experiment closer to 0)",
+                Num(h),
+                Num(self.time),
+                Num(limits::TIME_RESOLUTION)
+            )));
+        }
         let target = self.time + h;
         if let Some(stop) = self.stop_time {
             if target > stop + tol {
                 return Err(CallError::refused(format!(
-                    "the step to {target} would pass stopTime = {stop}"
+                    "the step to {} would pass stopTime = {}",
+                    Num(target),
+                    Num(stop)
                 )));
             }
         }
         let solver = self.solver()?;
         let before = solver.wall_energies().to_vec();
-        let substeps = solver
-            .advance_to(target)
-            .map_err(|e| CallError::failed(e.to_string()))?;
+        // By the step itself, not to t + h: the substeps are the same from any start time.
+        let substeps = solver.advance_by(h).map_err(|e| {
+            if e.changed_nothing() {
+                CallError::refused(e.to_string())
+            } else {
+                CallError::failed(e.to_string())
+            }
+        })?;
         self.time = target;
         self.log(
             fmi2Status::fmi2OK,
             "logSolver",
-            &format!("step to t = {target} in {substeps} substeps"),
+            &format!("step to t = {} in {substeps} substeps", Num(target)),
         );
-        self.refresh_outputs(Some((&before, h)));
-        Ok(())
+        self.refresh_outputs(Some((&before, h)))
     }
 
     pub fn time(&self) -> f64 {

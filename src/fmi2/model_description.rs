@@ -4,7 +4,7 @@
 use quick_xml::events::{BytesDecl, BytesEnd, BytesStart, Event};
 use quick_xml::Writer;
 
-use super::variables::{variables, Causality, Variable};
+use super::variables::{variables, Causality};
 use crate::case::Case;
 
 /// The binary in `binaries/linux64/` and the prefix-free function names it exports.
@@ -55,14 +55,6 @@ pub const LOG_CATEGORIES: [(&str, &str); 5] = [
 fn fmt_real(v: f64) -> String {
     // Shortest representation that reads back to the same double.
     format!("{v:?}")
-}
-
-fn dependencies(vars: &[Variable], of: impl Fn(&Variable) -> bool) -> String {
-    vars.iter()
-        .filter(|v| of(v))
-        .map(|v| (v.vr + 1).to_string())
-        .collect::<Vec<_>>()
-        .join(" ")
 }
 
 type Res = std::io::Result<()>;
@@ -173,8 +165,20 @@ fn write(w: &mut Writer<Vec<u8>>, case: &Case, case_text: &str, model_name: &str
         w.write_event(Event::Start(start("ScalarVariable", &attrs)))?;
         let start_value = v.start.map(fmt_real);
         let mut real: Vec<(&str, &str)> = vec![("unit", v.unit)];
-        if v.unit == "K" {
-            real.push(("min", "0.0"));
+        // Settable variables declare the range the FMU accepts; temperatures are absolute.
+        let (min, max) = if v.causality == Causality::Output {
+            (None, None)
+        } else {
+            let r = v.role.accepted();
+            (Some(fmt_real(r.lo)), Some(fmt_real(r.hi)))
+        };
+        match &min {
+            Some(m) => real.push(("min", m)),
+            None if v.unit == "K" => real.push(("min", "0.0")),
+            None => {}
+        }
+        if let Some(m) = &max {
+            real.push(("max", m));
         }
         if let Some(s) = &start_value {
             real.push(("start", s));
@@ -196,18 +200,15 @@ fn write(w: &mut Writer<Vec<u8>>, case: &Case, case_text: &str, model_name: &str
         )))?;
     }
     w.write_event(Event::End(BytesEnd::new("Outputs")))?;
-    // At initialisation the outputs are computed from the parameters (materials, initial
-    // temperatures) and from the inputs (prescribed wall temperatures, heat sources).
-    let initial_deps = dependencies(&vars, |k| {
-        matches!(k.causality, Causality::Input | Causality::Parameter)
-    });
+    // At initialisation every output is computed from all parameters (materials, initial
+    // temperatures) and inputs (prescribed wall temperatures, heat sources). FMI 2.0 says an
+    // Unknown without a `dependencies` attribute depends on all knowns, which is exactly
+    // that, and keeps the description linear in the phase count (listing the knowns under
+    // every output grew it with the square: 3 GB of XML at 5000 phases).
     w.write_event(Event::Start(BytesStart::new("InitialUnknowns")))?;
     for v in vars.iter().filter(|v| v.causality == Causality::Output) {
         let index = (v.vr + 1).to_string();
-        w.write_event(Event::Empty(start(
-            "Unknown",
-            &[("index", &index), ("dependencies", &initial_deps)],
-        )))?;
+        w.write_event(Event::Empty(start("Unknown", &[("index", &index)])))?;
     }
     w.write_event(Event::End(BytesEnd::new("InitialUnknowns")))?;
     w.write_event(Event::End(BytesEnd::new("ModelStructure")))?;

@@ -51,6 +51,20 @@ pub enum Role {
     Param(usize, Property),
 }
 
+impl Role {
+    /// The values a settable variable (input or parameter) accepts: the case file's ranges
+    /// (`crate::limits`), so a value the case file would refuse is refused through FMI too.
+    pub fn accepted(self) -> crate::limits::Range {
+        use crate::limits;
+        match self {
+            Role::WallHeatIn(_) => limits::HEAT_SOURCE,
+            Role::Param(_, Property::HeatCap) => limits::HEAT_CAP,
+            Role::Param(_, Property::HeatCond) => limits::HEAT_COND,
+            _ => limits::TEMPERATURE,
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct Variable {
     pub vr: u32,

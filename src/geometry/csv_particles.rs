@@ -14,12 +14,7 @@ pub(super) fn read(
 ) -> Result<(), CaseError> {
     let dim = case.simulation.dimension;
     let key = format!("region[{region}].file");
-    let err = |message: String| CaseError::Invalid {
-        origin: case.origin.clone(),
-        location: None,
-        key: key.clone(),
-        message: format!("{}: {message}", path.display()),
-    };
+    let err = |message: String| case.invalid(&key, format!("{}: {message}", path.display()));
     let mut reader = csv::ReaderBuilder::new()
         .trim(csv::Trim::All)
         .from_path(path)

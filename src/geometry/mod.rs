@@ -96,12 +96,7 @@ pub fn generate(case: &Case) -> Result<Particles, CaseError> {
     let dim = sim.dimension;
     let dx = sim.dx;
     let dom = &case.domain;
-    let invalid = |key: String, message: String| CaseError::Invalid {
-        origin: case.origin.clone(),
-        location: None,
-        key,
-        message,
-    };
+    let invalid = |key: String, message: String| case.invalid(&key, message);
 
     // Lattice size per axis.
     let n: [usize; 3] = std::array::from_fn(|a| {
@@ -174,8 +169,9 @@ pub fn generate(case: &Case) -> Result<Particles, CaseError> {
             return Err(invalid(
                 format!("region[{ri}]"),
                 format!(
-                    "the {} yields no particles at dx = {dx} inside the domain",
-                    region.shape.name()
+                    "the {} yields no particles at dx = {} inside the domain",
+                    region.shape.name(),
+                    crate::Num(dx)
                 ),
             ));
         }
