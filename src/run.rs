@@ -48,7 +48,7 @@ pub fn plan(solver: &Solver) -> Result<Plan, RunError> {
     let dt = solver.stable_step();
     let needed = (longest / dt).ceil();
     let limit = case.limits.max_substeps;
-    if !(needed <= limit as f64) {
+    if needed.is_nan() || needed > limit as f64 {
         return Err(SolverError::TooManySubsteps {
             span: longest,
             dt,

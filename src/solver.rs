@@ -878,7 +878,7 @@ impl Solver {
             // of what is left so the last one lands on the target.
             let first = self.stable_step();
             let needed = (span / first).ceil();
-            if !(needed <= limit as f64) {
+            if needed.is_nan() || needed > limit as f64 {
                 return Err(too_many(first, needed));
             }
             let mut steps = 0;
@@ -902,7 +902,7 @@ impl Solver {
             return Ok(steps);
         }
         let needed = (span / self.dt_max).ceil().max(1.0);
-        if !(needed <= limit as f64) {
+        if needed.is_nan() || needed > limit as f64 {
             return Err(too_many(self.dt_max, needed));
         }
         let n = needed as u64;

@@ -770,7 +770,7 @@ fn validate_domain(r: &Reporter, raw: &CaseFile, sim: &Simulation) -> Result<Dom
             ));
         }
         let spacings = (hi[a] - lo[a]) / sim.dx;
-        if !(spacings <= limits::MAX_SPACINGS_PER_AXIS) {
+        if spacings.is_nan() || spacings > limits::MAX_SPACINGS_PER_AXIS {
             return Err(r.at(
                 span(&d.hi),
                 "domain.hi",
