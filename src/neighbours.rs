@@ -17,6 +17,24 @@ const SUB: usize = 2;
 /// step a rebuild: 52.0 s).
 const SKIN: f64 = 0.05;
 
+/// The grid is stored densely (a start offset for every cell) while it has at most this many
+/// cells per particle; a sparser grid (a small part in a large domain) stores only its
+/// occupied cells, found by hashing, so memory follows the particles, not the domain's volume.
+const DENSE_CELLS_PER_PARTICLE: usize = 8;
+
+/// How the particles of a cell are found after a sort.
+#[derive(Debug, Clone)]
+enum Cells {
+    /// Particles of cell `c` are `start[c]..start[c + 1]`, for every cell of the grid.
+    Dense { start: Vec<u32> },
+    /// Only occupied cells: `slot[key]` indexes `start`, whose entries `start[s]..start[s +
+    /// 1]` hold that cell's particles.
+    Sparse {
+        slot: rustc_hash::FxHashMap<u64, u32>,
+        start: Vec<u32>,
+    },
+}
+
 /// How far a kept list reaches: the radius plus the skin.
 fn list_radius(radius: f64) -> f64 {
     radius * (1.0 + SKIN)
@@ -32,11 +50,8 @@ pub struct CellList {
     periodic: [bool; 3],
     length: [f64; 3],
     radius: f64,
-    /// Particles of cell `c` are `start[c]..start[c + 1]` (after [`CellList::sort`]).
-    start: Vec<u32>,
-    /// Distinct neighbour cell coordinates per axis, for each cell coordinate on that axis,
-    /// with the periodic image shift to add to a position in that cell.
-    around: [Vec<Vec<(usize, f64)>>; 3],
+    /// Where each cell's particles are (after [`CellList::sort`]).
+    cells: Cells,
     /// Whether the per-cell shifts give the minimum image (more than `2 SUB` cells on every
     /// periodic axis); otherwise each pair is wrapped on its own.
     shifts_exact: bool,
@@ -55,7 +70,33 @@ pub struct CellList {
     /// Per particle, whether its kept list holds a particle of another phase.
     mixed: Vec<bool>,
     /// Cell of each particle at the last sort (scratch).
-    cell_of_particle: Vec<usize>,
+    cell_of_particle: Vec<u64>,
+}
+
+/// The distinct neighbour cell coordinates of cell coordinate `c` along one axis of `n`
+/// cells (within `SUB` cells, wrapped on a periodic axis), each with the periodic image shift
+/// to add to a position in that cell. Returns the entries and how many there are.
+fn around(c: usize, n: usize, periodic: bool, length: f64) -> ([(usize, f64); 2 * SUB + 1], usize) {
+    let mut cs = [(0usize, 0.0f64); 2 * SUB + 1];
+    let mut len = 0;
+    let span = SUB as i64;
+    for off in -span..=span {
+        let k = c as i64 + off;
+        let (k, shift) = if periodic {
+            let w = k.rem_euclid(n as i64);
+            // A cell reached across the boundary is seen one period away.
+            (w, ((k - w) / n as i64) as f64 * length)
+        } else if k < 0 || k >= n as i64 {
+            continue;
+        } else {
+            (k, 0.0)
+        };
+        if !cs[..len].iter().any(|&(q, _)| q == k as usize) {
+            cs[len] = (k as usize, shift);
+            len += 1;
+        }
+    }
+    (cs, len)
 }
 
 impl CellList {
@@ -75,30 +116,6 @@ impl CellList {
             n[a] = cells;
             cell[a] = length[a] / cells as f64;
         }
-        let span = SUB as i64;
-        let around = std::array::from_fn(|a| {
-            (0..n[a])
-                .map(|c| {
-                    let mut cs: Vec<(usize, f64)> = Vec::with_capacity(2 * SUB + 1);
-                    for off in -span..=span {
-                        let k = c as i64 + off;
-                        let (k, shift) = if domain.periodic[a] {
-                            let w = k.rem_euclid(n[a] as i64);
-                            // A cell reached across the boundary is seen one period away.
-                            (w, ((k - w) / n[a] as i64) as f64 * length[a])
-                        } else if k < 0 || k >= n[a] as i64 {
-                            continue;
-                        } else {
-                            (k, 0.0)
-                        };
-                        if !cs.iter().any(|&(q, _)| q == k as usize) {
-                            cs.push((k as usize, shift));
-                        }
-                    }
-                    cs
-                })
-                .collect()
-        });
         CellList {
             dim,
             origin: domain.lo,
@@ -107,8 +124,7 @@ impl CellList {
             periodic: domain.periodic,
             length,
             radius,
-            start: Vec::new(),
-            around,
+            cells: Cells::Dense { start: Vec::new() },
             shifts_exact: (0..dim).all(|a| !domain.periodic[a] || n[a] > 2 * SUB),
             keep_list: false,
             offsets: Vec::new(),
@@ -125,43 +141,102 @@ impl CellList {
         (c.max(0.0) as usize).min(self.n[a] - 1)
     }
 
-    fn cell_of(&self, p: [f64; 3]) -> usize {
-        let c = [
+    /// The cell index of coordinates `c` (below 2^63: the domain's extent is bounded in
+    /// spacings, `crate::limits::MAX_SPACINGS_PER_AXIS`).
+    fn key(&self, c: [usize; 3]) -> u64 {
+        c[0] as u64 + self.n[0] as u64 * (c[1] as u64 + self.n[1] as u64 * c[2] as u64)
+    }
+
+    fn cell_of(&self, p: [f64; 3]) -> u64 {
+        self.key([
             self.coord(0, p[0]),
             self.coord(1, p[1]),
             self.coord(2, p[2]),
-        ];
-        c[0] + self.n[0] * (c[1] + self.n[1] * c[2])
+        ])
+    }
+
+    /// Cells in the grid, counted in floating point (a sparse grid's count may pass usize).
+    fn grid_cells(&self) -> f64 {
+        self.n.iter().map(|&n| n as f64).product()
+    }
+
+    /// Particles of the cell with index `key`, after a sort.
+    #[inline]
+    fn particles_in(&self, key: u64) -> std::ops::Range<usize> {
+        match &self.cells {
+            Cells::Dense { start } => {
+                start[key as usize] as usize..start[key as usize + 1] as usize
+            }
+            Cells::Sparse { slot, start } => match slot.get(&key) {
+                Some(&s) => start[s as usize] as usize..start[s as usize + 1] as usize,
+                None => 0..0,
+            },
+        }
     }
 
     /// Sorts the particles by cell (so a cell's particles are contiguous and neighbours are
     /// close in memory) and records where each cell starts; with a kept list, also builds the
     /// list and records the positions it was built at.
     pub fn sort(&mut self, parts: &mut Particles) {
+        let dense = self.grid_cells() <= (DENSE_CELLS_PER_PARTICLE * parts.len() + 4096) as f64;
+        self.sort_as(parts, dense);
+    }
+
+    /// [`Self::sort`] with the cell storage chosen by the caller (both give the same order
+    /// and the same neighbours).
+    fn sort_as(&mut self, parts: &mut Particles, dense: bool) {
         self.sorts += 1;
-        let ncells = self.n[0] * self.n[1] * self.n[2];
         let mut cells = std::mem::take(&mut self.cell_of_particle);
         cells.clear();
         cells.extend((0..parts.len()).map(|i| self.cell_of(parts.position(i))));
-        self.start.clear();
-        self.start.resize(ncells + 1, 0);
-        for &c in &cells {
-            self.start[c + 1] += 1;
-        }
-        for c in 0..ncells {
-            self.start[c + 1] += self.start[c];
-        }
         // Moving particles seldom change cells from one step to the next: most re-sorts find
         // the order as it is and move nothing.
-        if !cells.windows(2).all(|w| w[0] <= w[1]) {
-            // Counting sort, stable: particles keep their order within a cell.
-            let mut next: Vec<u32> = self.start[..ncells].to_vec();
-            let mut order = vec![0usize; parts.len()];
-            for (i, &c) in cells.iter().enumerate() {
-                order[next[c] as usize] = i;
-                next[c] += 1;
+        let sorted = cells.windows(2).all(|w| w[0] <= w[1]);
+        if dense {
+            let ncells = self.n[0] * self.n[1] * self.n[2];
+            let mut start = match std::mem::replace(&mut self.cells, Cells::Dense { start: vec![] })
+            {
+                Cells::Dense { start } => start,
+                Cells::Sparse { .. } => Vec::new(),
+            };
+            start.clear();
+            start.resize(ncells + 1, 0);
+            for &c in &cells {
+                start[c as usize + 1] += 1;
             }
-            parts.permute(&order);
+            for c in 0..ncells {
+                start[c + 1] += start[c];
+            }
+            if !sorted {
+                // Counting sort, stable: particles keep their order within a cell.
+                let mut next: Vec<u32> = start[..ncells].to_vec();
+                let mut order = vec![0usize; parts.len()];
+                for (i, &c) in cells.iter().enumerate() {
+                    order[next[c as usize] as usize] = i;
+                    next[c as usize] += 1;
+                }
+                parts.permute(&order);
+                cells.sort_unstable();
+            }
+            self.cells = Cells::Dense { start };
+        } else {
+            if !sorted {
+                // Stable, so the order is the dense grid's: by cell, then as before.
+                let mut order: Vec<usize> = (0..parts.len()).collect();
+                order.sort_by_key(|&i| cells[i]);
+                parts.permute(&order);
+                cells.sort_unstable();
+            }
+            let mut slot = rustc_hash::FxHashMap::default();
+            let mut start = Vec::new();
+            for (i, &c) in cells.iter().enumerate() {
+                if i == 0 || cells[i - 1] != c {
+                    slot.insert(c, start.len() as u32);
+                    start.push(i as u32);
+                }
+            }
+            start.push(cells.len() as u32);
+            self.cells = Cells::Sparse { slot, start };
         }
         self.cell_of_particle = cells;
         self.offsets.clear();
@@ -353,16 +428,18 @@ impl CellList {
             (0..self.dim).all(|a| r2max.sqrt() <= SUB as f64 * self.cell[a] * (1.0 + 1e-12))
         );
         let p = parts.position(i);
-        let c = [
-            self.coord(0, p[0]),
-            self.coord(1, p[1]),
-            self.coord(2, p[2]),
-        ];
-        for &(cz, sz) in &self.around[2][c[2]] {
-            for &(cy, sy) in &self.around[1][c[1]] {
-                for &(cx, sx) in &self.around[0][c[0]] {
-                    let cell = cx + self.n[0] * (cy + self.n[1] * cz);
-                    let range = self.start[cell] as usize..self.start[cell + 1] as usize;
+        let [ax, ay, az] = std::array::from_fn(|a| {
+            around(
+                self.coord(a, p[a]),
+                self.n[a],
+                self.periodic[a],
+                self.length[a],
+            )
+        });
+        for &(cz, sz) in &az.0[..az.1] {
+            for &(cy, sy) in &ay.0[..ay.1] {
+                for &(cx, sx) in &ax.0[..ax.1] {
+                    let range = self.particles_in(self.key([cx, cy, cz]));
                     // p - (q + shift), the shift taking q to its image next to p.
                     let (px, py, pz) = (p[0] - sx, p[1] - sy, p[2] - sz);
                     for j in range {
@@ -397,8 +474,14 @@ impl CellList {
     }
 
     pub fn bytes(&self) -> usize {
-        (self.start.capacity() + self.offsets.capacity() + self.list.capacity()) * 4
-            + self.cell_of_particle.capacity() * std::mem::size_of::<usize>()
+        let cells = match &self.cells {
+            Cells::Dense { start } => start.capacity() * 4,
+            // hashbrown: key, value and a control byte per bucket.
+            Cells::Sparse { slot, start } => slot.capacity() * 13 + start.capacity() * 4,
+        };
+        cells
+            + (self.offsets.capacity() + self.list.capacity()) * 4
+            + self.cell_of_particle.capacity() * 8
             + self.reference.capacity() * 24
             + self.mixed.capacity()
     }
@@ -568,6 +651,56 @@ mod tests {
         // Rows far from the interface (y = 0.8) meet nothing else; the rows next to it do.
         assert!((0..parts.len()).any(|i| !cells.meets_other_phases(i)));
         assert!((0..parts.len()).any(|i| cells.meets_other_phases(i)));
+    }
+
+    #[test]
+    fn a_few_particles_in_a_vast_domain_keep_only_their_cells() {
+        // 256 particles in a 100 m x 100 m domain: half a million cells of 2.7 cm, of which
+        // the particles occupy a few dozen. Memory follows the particles.
+        let (n, dx, radius) = (16, 0.1, 0.26);
+        let domain = Domain {
+            lo: [0.0; 3],
+            hi: [100.0, 100.0, 0.0],
+            periodic: [false; 3],
+        };
+        let mut parts = lattice(n, dx);
+        let mut cells = CellList::new(&domain, 2, radius);
+        assert!(cells.grid_cells() > 5e5);
+        cells.keep_list(true);
+        cells.sort(&mut parts);
+        assert!(matches!(cells.cells, Cells::Sparse { .. }));
+        let per_particle = cells.bytes() as f64 / parts.len() as f64;
+        println!("sparse cells: {per_particle:.0} bytes per particle for 256 particles");
+        assert!(per_particle < 200.0, "{per_particle}");
+        for i in 0..parts.len() {
+            assert_eq!(
+                found_neighbours(&cells, &parts, i),
+                brute_neighbours(&cells, &parts, i, radius),
+                "particle {i}"
+            );
+        }
+        // The same particles in a snug domain sort densely, and a dense and a sparse grid of
+        // the same cells give the same order: by cell, then as before.
+        let snug = square(n, dx, [false, false]);
+        let mut dense = CellList::new(&snug, 2, radius);
+        let mut p2 = lattice(n, dx);
+        dense.sort(&mut p2);
+        assert!(matches!(dense.cells, Cells::Dense { .. }));
+        let mut sparse = dense.clone();
+        let mut p3 = lattice(n, dx);
+        // Scrambled, then sorted both ways.
+        p3.permute(&(0..p3.len()).rev().collect::<Vec<_>>());
+        let mut p4 = p3.clone();
+        dense.sort(&mut p4);
+        sparse.sort_as(&mut p3, false);
+        assert!(matches!(sparse.cells, Cells::Sparse { .. }));
+        assert_eq!(p3.id, p4.id);
+        for i in 0..p3.len() {
+            assert_eq!(
+                found_neighbours(&sparse, &p3, i),
+                found_neighbours(&dense, &p4, i)
+            );
+        }
     }
 
     #[test]

@@ -39,6 +39,30 @@ impl Particles {
         self.x.is_empty()
     }
 
+    /// Reserves room for `n` more particles in every field, failing instead of aborting.
+    pub fn try_reserve(&mut self, n: usize) -> Result<(), std::collections::TryReserveError> {
+        for v in [
+            &mut self.x,
+            &mut self.y,
+            &mut self.z,
+            &mut self.mass,
+            &mut self.rho,
+            &mut self.heat_cap,
+            &mut self.heat_cond,
+            &mut self.temp,
+            &mut self.temp_rate,
+            &mut self.vx,
+            &mut self.vy,
+            &mut self.vz,
+            &mut self.pressure,
+        ] {
+            v.try_reserve(n)?;
+        }
+        self.phase.try_reserve(n)?;
+        self.id.try_reserve(n)?;
+        self.evolve.try_reserve(n)
+    }
+
     pub fn position(&self, i: usize) -> [f64; 3] {
         [self.x[i], self.y[i], self.z[i]]
     }

@@ -57,6 +57,8 @@ pub enum SolverError {
     BadHeatSource { name: String, value: f64 },
     #[error("state has {particles} particles, this case has {expected}")]
     SnapshotMismatch { particles: usize, expected: usize },
+    #[error("state refused: {0}")]
+    BadSnapshot(String),
     /// The simulation went unstable; it stops before writing nonsense.
     #[error("unstable at t = {} s: particle {id} (phase {phase:?}) at ({x:.6e}, {y:.6e}, {z:.6e}) has {what}; {count} particle(s) affected. Reduce dt_factor, raise sound_speed or refine dx", crate::significant(*.time))]
     Unstable {
@@ -1066,17 +1068,122 @@ impl Solver {
         }
     }
 
-    /// Restores a snapshot taken from a solver of the same case.
-    pub fn restore(&mut self, s: &Snapshot) -> Result<(), SolverError> {
-        if s.temp.len() != self.parts.len()
+    /// Checks every value of a snapshot with the rules its setters and the case file apply
+    /// (a state read back from bytes may have been edited): lengths, temperatures and heat
+    /// sources in range, finite energies and times, and for a moving case a permutation of
+    /// the particle ids, positions inside the domain and finite kinematics.
+    pub fn check_snapshot(&self, s: &Snapshot) -> Result<(), SolverError> {
+        let n = self.parts.len();
+        if s.temp.len() != n
             || s.wall_energy.len() != self.wall_energy.len()
             || s.heat_source.len() != self.heat_source.len()
         {
             return Err(SolverError::SnapshotMismatch {
                 particles: s.temp.len(),
-                expected: self.parts.len(),
+                expected: n,
             });
         }
+        let bad = |what: String| Err(SolverError::BadSnapshot(what));
+        if !(s.elapsed.is_finite() && s.elapsed >= 0.0) {
+            return bad(format!("time since the start {} s", Num(s.elapsed)));
+        }
+        if let Some((i, t)) = s
+            .temp
+            .iter()
+            .enumerate()
+            .find(|(_, t)| !limits::TEMPERATURE.contains(**t))
+        {
+            return bad(format!(
+                "particle {i} at {} K, outside {}",
+                Num(*t),
+                limits::TEMPERATURE.describe()
+            ));
+        }
+        if let Some(e) = s.wall_energy.iter().find(|e| !e.is_finite()) {
+            return bad(format!("a wall energy of {e} J"));
+        }
+        if let Some(w) = s
+            .heat_source
+            .iter()
+            .find(|w| !limits::HEAT_SOURCE.contains(**w))
+        {
+            return bad(format!("a heat source of {} W", Num(*w)));
+        }
+        match (&s.kinematics, &self.fluid) {
+            (None, None) => Ok(()),
+            (Some(_), None) | (None, Some(_)) => bad(
+                "it was taken from a case whose fluid moves differently (kinematics present or missing)"
+                    .into(),
+            ),
+            (Some(k), Some(_)) => {
+                let lengths = [
+                    k.x.len(),
+                    k.y.len(),
+                    k.z.len(),
+                    k.vx.len(),
+                    k.vy.len(),
+                    k.vz.len(),
+                    k.rho.len(),
+                    k.pressure.len(),
+                    k.accel.len(),
+                    k.drho.len(),
+                ];
+                if k.id.len() != n || lengths.iter().any(|&l| l != n) {
+                    return Err(SolverError::SnapshotMismatch {
+                        particles: k.id.len(),
+                        expected: n,
+                    });
+                }
+                if !(k.neighbour_reference.is_empty() || k.neighbour_reference.len() == n) {
+                    return bad("a neighbour reference of the wrong length".into());
+                }
+                let mut seen = vec![false; n];
+                for &id in &k.id {
+                    match seen.get_mut(id as usize) {
+                        Some(s) if !*s => *s = true,
+                        _ => return bad(format!("particle id {id} out of range or repeated")),
+                    }
+                }
+                let d = &self.case.domain;
+                let dim = self.case.simulation.dimension;
+                let fluid = self.fluid.as_ref().expect("matched above");
+                let mut phase_of = vec![0u16; n];
+                for (&id, &ph) in self.parts.id.iter().zip(&self.parts.phase) {
+                    phase_of[id as usize] = ph;
+                }
+                for i in 0..n {
+                    let x = [k.x[i], k.y[i], k.z[i]];
+                    // Fluid stays in the domain (a run stops when it leaves); a moving wall
+                    // may pass its edge but not infinity.
+                    let outside = if fluid.is_fluid(phase_of[k.id[i] as usize]) {
+                        (0..dim).any(|a| !(x[a] >= d.lo[a] && x[a] <= d.hi[a]))
+                    } else {
+                        x.iter().any(|c| !c.is_finite())
+                    };
+                    if outside || (dim == 2 && x[2] != 0.0) {
+                        return bad(format!("particle {} at {x:?}, outside the domain", k.id[i]));
+                    }
+                    let finite = [k.vx[i], k.vy[i], k.vz[i], k.rho[i], k.pressure[i], k.drho[i]]
+                        .into_iter()
+                        .chain(k.accel[i])
+                        .chain(k.neighbour_reference.get(i).copied().unwrap_or_default())
+                        .all(f64::is_finite);
+                    if !finite || !(k.rho[i] > 0.0) {
+                        return bad(format!(
+                            "particle {} has a non-finite velocity, density, pressure or rate",
+                            k.id[i]
+                        ));
+                    }
+                }
+                Ok(())
+            }
+        }
+    }
+
+    /// Restores a snapshot taken from a solver of the same case. The snapshot is checked
+    /// first ([`Self::check_snapshot`]): a refused one leaves the solver as it was.
+    pub fn restore(&mut self, s: &Snapshot) -> Result<(), SolverError> {
+        self.check_snapshot(s)?;
         for (pi, &w) in s.heat_source.iter().enumerate() {
             if w != 0.0 || self.heat_source[pi] != 0.0 {
                 let name = self.case.phases[pi].name.clone();
@@ -1084,12 +1191,6 @@ impl Solver {
             }
         }
         if let Some(k) = &s.kinematics {
-            if k.id.len() != self.parts.len() || self.fluid.is_none() {
-                return Err(SolverError::SnapshotMismatch {
-                    particles: k.id.len(),
-                    expected: self.parts.len(),
-                });
-            }
             // Put the particles in the saved order, then take the saved state.
             let mut at = vec![usize::MAX; self.parts.len()];
             for (i, &id) in self.parts.id.iter().enumerate() {

@@ -1,11 +1,14 @@
-//! Serialised FMU states: a header (magic, format version, GUID of the model) and the state
-//! in postcard's compact binary form. Loading checks the header before trusting the body.
+//! Serialised FMU states: a header (magic, format version, GUID of the model), the state in
+//! postcard's compact binary form, and a CRC-32 of everything before it. Loading checks the
+//! header, the checksum and the exact length before trusting the body; the values in it are
+//! then checked by the instance with the same rules as its setters.
 
 use super::instance::FmuState;
 
 const MAGIC: &[u8; 8] = b"SPHTHERM";
-/// Bumped whenever [`FmuState`] changes shape.
-pub const FORMAT_VERSION: u32 = 2;
+/// Bumped whenever [`FmuState`] or the framing changes shape (3: CRC-32 trailer, time kept
+/// relative to the start).
+pub const FORMAT_VERSION: u32 = 3;
 
 pub fn serialize(guid: &str, state: &FmuState) -> Vec<u8> {
     let mut out = Vec::with_capacity(64 + 8 * state.inputs.len());
@@ -13,7 +16,10 @@ pub fn serialize(guid: &str, state: &FmuState) -> Vec<u8> {
     out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
     out.extend_from_slice(&(guid.len() as u32).to_le_bytes());
     out.extend_from_slice(guid.as_bytes());
-    postcard::to_extend(state, out).expect("FmuState serialises")
+    let mut out = postcard::to_extend(state, out).expect("FmuState serialises");
+    let crc = crc32fast::hash(&out);
+    out.extend_from_slice(&crc.to_le_bytes());
+    out
 }
 
 pub fn deserialize(guid: &str, data: &[u8]) -> Result<FmuState, String> {
@@ -29,7 +35,7 @@ pub fn deserialize(guid: &str, data: &[u8]) -> Result<FmuState, String> {
     }
     let len = u32::from_le_bytes(data[12..16].try_into().expect("4 bytes")) as usize;
     let saved_guid = data
-        .get(16..16 + len)
+        .get(16..16usize.saturating_add(len))
         .and_then(|g| std::str::from_utf8(g).ok())
         .ok_or_else(|| bad("truncated header"))?;
     if saved_guid != guid {
@@ -37,7 +43,30 @@ pub fn deserialize(guid: &str, data: &[u8]) -> Result<FmuState, String> {
             "it was saved by model {saved_guid}, this is {guid}"
         )));
     }
-    postcard::from_bytes(&data[16 + len..]).map_err(|e| bad(&format!("corrupt body: {e}")))
+    let body_start = 16 + len;
+    if data.len() < body_start + 4 {
+        return Err(bad("truncated: no checksum"));
+    }
+    let (framed, trailer) = data.split_at(data.len() - 4);
+    let stored = u32::from_le_bytes(trailer.try_into().expect("4 bytes"));
+    let actual = crc32fast::hash(framed);
+    if stored != actual {
+        return Err(bad(&format!(
+            "checksum mismatch (stored {stored:08x}, computed {actual:08x}): the {} bytes were \
+             changed or cut after they were saved",
+            data.len()
+        )));
+    }
+    let (state, rest) = postcard::take_from_bytes::<FmuState>(&framed[body_start..])
+        .map_err(|e| bad(&format!("corrupt body: {e}")))?;
+    if !rest.is_empty() {
+        return Err(bad(&format!(
+            "{} bytes follow the state: expected exactly {} bytes",
+            rest.len(),
+            data.len() - rest.len()
+        )));
+    }
+    Ok(state)
 }
 
 #[cfg(test)]
@@ -74,5 +103,36 @@ mod tests {
             .contains("format version"));
         assert!(deserialize("{g}", &bytes[..bytes.len() - 3]).is_err());
         assert!(deserialize("{g}", b"garbage").is_err());
+    }
+
+    #[test]
+    fn every_single_bit_flip_and_every_truncation_is_refused() {
+        let bytes = serialize("{g}", &state());
+        for bit in 0..bytes.len() * 8 {
+            let mut b = bytes.clone();
+            b[bit / 8] ^= 1 << (bit % 8);
+            assert!(deserialize("{g}", &b).is_err(), "bit {bit} flipped loads");
+        }
+        for n in 0..bytes.len() {
+            assert!(deserialize("{g}", &bytes[..n]).is_err(), "cut at {n} loads");
+        }
+        println!(
+            "{} bit flips and {} truncations of a {}-byte state, all refused",
+            bytes.len() * 8,
+            bytes.len(),
+            bytes.len()
+        );
+    }
+
+    #[test]
+    fn trailing_bytes_are_refused_even_with_a_matching_checksum() {
+        // A body followed by junk, re-checksummed: only the length check catches it.
+        let bytes = serialize("{g}", &state());
+        let mut framed = bytes[..bytes.len() - 4].to_vec();
+        framed.extend_from_slice(&[0, 0, 0]);
+        let crc = crc32fast::hash(&framed);
+        framed.extend_from_slice(&crc.to_le_bytes());
+        let err = deserialize("{g}", &framed).unwrap_err();
+        assert!(err.contains("3 bytes follow the state"), "{err}");
     }
 }

@@ -653,10 +653,75 @@ impl Instance {
         }
     }
 
-    pub fn restore(&mut self, s: &FmuState) -> CallResult {
-        if s.inputs.len() != self.inputs.len() || s.materials.len() != self.materials.len() {
-            return Err(CallError::refused("the FMU state belongs to another model"));
+    /// Checks an FMU state's own values with the rules of the setters (the solver's part is
+    /// checked by the solver): a state read back from bytes may have been edited.
+    fn check_state(&self, s: &FmuState) -> Result<(), String> {
+        if s.inputs.len() != self.inputs.len()
+            || s.outputs.len() != self.outputs.len()
+            || s.materials.len() != self.materials.len()
+        {
+            return Err("the FMU state belongs to another model".into());
         }
+        if matches!(s.state, State::Fatal) {
+            return Err("the FMU state was taken in the Fatal state".into());
+        }
+        if !s.start_time.is_finite() || !(s.time.is_finite() && s.time >= s.start_time) {
+            return Err(format!(
+                "the FMU state's time {} s (start {} s) is not a finite time after its start",
+                Num(s.time),
+                Num(s.start_time)
+            ));
+        }
+        if let Some(stop) = s.stop_time {
+            if !(stop.is_finite() && stop > s.start_time) {
+                return Err(format!(
+                    "the FMU state's stop time {} s is not after its start",
+                    Num(stop)
+                ));
+            }
+        }
+        for (p, m) in self.base_case.phases.iter().zip(&s.materials) {
+            for (what, x, range) in [
+                ("temp_0", m.temp_0, limits::TEMPERATURE),
+                ("heat_cap", m.heat_cap, limits::HEAT_CAP),
+                ("heat_cond", m.heat_cond, limits::HEAT_COND),
+            ] {
+                if !range.contains(x) {
+                    return Err(format!(
+                        "the FMU state sets {}.{what} = {}: expected {}",
+                        p.name,
+                        Num(x),
+                        range.describe()
+                    ));
+                }
+            }
+        }
+        for v in &self.variables {
+            let (input, output) = (s.inputs[v.vr as usize], s.outputs[v.vr as usize]);
+            let ok = match v.causality {
+                // NaN: a wall temperature not set, following temp_0.
+                Causality::Input => {
+                    (input.is_nan() && matches!(v.role, Role::WallT(_)))
+                        || v.role.accepted().contains(input)
+                }
+                _ => input.is_nan(),
+            };
+            if !ok {
+                return Err(format!(
+                    "the FMU state holds {} = {} as input",
+                    v.name,
+                    Num(input)
+                ));
+            }
+            if v.causality == Causality::Output && !output.is_finite() {
+                return Err(format!("the FMU state holds output {} = {output}", v.name));
+            }
+        }
+        Ok(())
+    }
+
+    pub fn restore(&mut self, s: &FmuState) -> CallResult {
+        self.check_state(s).map_err(CallError::refused)?;
         let previous = self.snapshot();
         self.materials = s.materials.clone();
         self.start_time = s.start_time;

@@ -90,13 +90,196 @@ fn bounds(shape: &Shape, dim: usize) -> Option<([f64; 3], [f64; 3])> {
     }
 }
 
+/// What a case will cost, estimated from its regions before anything is allocated.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Estimate {
+    /// Particles (an upper estimate where regions overlap).
+    pub particles: f64,
+    /// Lattice points the fill visits (the regions' bounding boxes within the domain).
+    pub visits: f64,
+    /// Neighbours per particle within the kernel support.
+    pub neighbours: f64,
+    /// Bytes per particle the solver holds at its peak (set-up included), from a model
+    /// calibrated on the benchmark cases (README, Performance).
+    pub bytes_per_particle: f64,
+}
+
+impl Estimate {
+    pub fn bytes(&self) -> f64 {
+        self.particles * self.bytes_per_particle
+    }
+}
+
+/// Lattice points of `count` within `[lo, hi]` along each axis, clipped to the domain.
+fn lattice_points(lo: [f64; 3], hi: [f64; 3], case: &Case) -> f64 {
+    let (dom, dx) = (&case.domain, case.simulation.dx);
+    (0..case.simulation.dimension)
+        .map(|a| {
+            let len = hi[a].min(dom.hi[a]) - lo[a].max(dom.lo[a]);
+            (len / dx + 1.0).max(0.0)
+        })
+        .product()
+}
+
+/// Lattice points inside a region's shape (its volume over dx^d), a shell's layers only.
+fn shape_points(shape: &Shape, shell: Option<u32>, case: &Case) -> f64 {
+    let dim = case.simulation.dimension as i32;
+    let dx = case.simulation.dx;
+    let t = shell.map_or(f64::INFINITY, |l| l as f64 * dx);
+    let pi = std::f64::consts::PI;
+    let volume = match *shape {
+        Shape::Box { lo, hi } => {
+            let len: Vec<f64> = (0..dim as usize).map(|a| hi[a] - lo[a]).collect();
+            let outer: f64 = len.iter().product();
+            let inner: f64 = len.iter().map(|l| (l - 2.0 * t).max(0.0)).product();
+            outer - inner
+        }
+        Shape::Cylinder { radius, length, .. } => {
+            let disk = |r: f64| pi * r * r;
+            let ring = disk(radius) - disk((radius - t).max(0.0));
+            if dim == 2 {
+                ring
+            } else {
+                ring * length + 2.0 * disk(radius) * t.min(0.5 * length)
+            }
+        }
+        Shape::Sphere { radius, .. } => {
+            let ball = |r: f64| {
+                if dim == 2 {
+                    pi * r * r
+                } else {
+                    4.0 / 3.0 * pi * r * r * r
+                }
+            };
+            ball(radius) - ball((radius - t).max(0.0))
+        }
+        Shape::Csv { .. } => 0.0,
+    };
+    volume / dx.powi(dim)
+}
+
+/// Estimates particles, fill work and memory of `case` without building anything (CSV
+/// files are counted by their lines).
+pub fn estimate(case: &Case) -> Result<Estimate, CaseError> {
+    let sim = &case.simulation;
+    let dim = sim.dimension;
+    let (mut particles, mut visits) = (0.0, 0.0);
+    for (ri, region) in case.regions.iter().enumerate() {
+        match &region.shape {
+            Shape::Csv { path } => {
+                let text = std::fs::read(path).map_err(|e| {
+                    case.invalid(
+                        &format!("region[{ri}].file"),
+                        format!("{}: {e}", path.display()),
+                    )
+                })?;
+                let rows = text.iter().filter(|&&b| b == b'\n').count() as f64;
+                particles += rows;
+                visits += rows;
+            }
+            shape => {
+                let (lo, hi) = bounds(shape, dim).expect("lattice shapes have bounds");
+                let boxed = lattice_points(lo, hi, case);
+                particles += shape_points(shape, region.shell, case).min(boxed);
+                visits += boxed;
+            }
+        }
+    }
+    // Lattice neighbours within the support 2h (the continuum count; a lattice has a few
+    // fewer: 98 against 113 in 3D at h = 1.5 dx).
+    let reach = 2.0 * sim.h_factor;
+    let neighbours = if dim == 2 {
+        std::f64::consts::PI * reach * reach
+    } else {
+        4.0 / 3.0 * std::f64::consts::PI * reach.powi(3)
+    };
+    // Particle fields, step buffers and cells (about 200 bytes), and 12 bytes a neighbour for
+    // the stored conduction pairs of a case at rest; a moving case holds its Verlet list (with
+    // a second copy while it is rebuilt), fluid rates and wall kinematics instead.
+    let pair_bytes = if sim.energy_transport || sim.fluid.is_some() {
+        12.0 * neighbours
+    } else {
+        0.0
+    };
+    let base = if sim.fluid.is_some() { 700.0 } else { 200.0 };
+    Ok(Estimate {
+        particles,
+        visits,
+        neighbours,
+        bytes_per_particle: base + pair_bytes,
+    })
+}
+
+/// Refuses a case whose estimate passes its limits, with the estimate and the limit.
+pub fn check_budget(case: &Case) -> Result<Estimate, CaseError> {
+    use crate::limits::{self, Limits};
+    let e = estimate(case)?;
+    let l = &case.limits;
+    let dx = crate::Num(case.simulation.dx);
+    if e.particles > l.max_particles as f64 {
+        return Err(case.invalid(
+            "simulation.dx",
+            format!(
+                "the case would have about {} particles at dx = {dx} m (estimated from its \
+                 regions), past the limit of {} (raise limits.max_particles, or set {}, if \
+                 the machine can take it)",
+                limits::count(e.particles),
+                limits::count(l.max_particles as f64),
+                Limits::ENV_PARTICLES
+            ),
+        ));
+    }
+    // Regions whose bounding boxes hold far more lattice points than their shapes (thin
+    // shells of large bodies) are visited point by point: bound that work too.
+    let max_visits = 20.0 * l.max_particles as f64;
+    if e.visits > max_visits {
+        return Err(case.invalid(
+            "simulation.dx",
+            format!(
+                "filling the regions at dx = {dx} m would test about {} lattice points (their \
+                 bounding boxes), past {} (20 times limits.max_particles)",
+                limits::count(e.visits),
+                limits::count(max_visits)
+            ),
+        ));
+    }
+    if e.bytes() > l.max_bytes as f64 {
+        return Err(case.invalid(
+            "simulation.dx",
+            format!(
+                "the case would need about {} ({} particles at about {:.0} bytes each), past \
+                 the limit of {} (raise limits.max_bytes, or set {}, if the machine has the \
+                 memory)",
+                limits::bytes(e.bytes()),
+                limits::count(e.particles),
+                e.bytes_per_particle,
+                limits::bytes(l.max_bytes as f64),
+                Limits::ENV_BYTES
+            ),
+        ));
+    }
+    Ok(e)
+}
+
 /// Generates every particle of the case, with its phase's material and initial temperature.
+/// The case's budget is checked first ([`check_budget`]), and the large allocations are
+/// fallible: a case too big for the machine is an error, never an abort.
 pub fn generate(case: &Case) -> Result<Particles, CaseError> {
+    let estimate = check_budget(case)?;
     let sim = &case.simulation;
     let dim = sim.dimension;
     let dx = sim.dx;
     let dom = &case.domain;
     let invalid = |key: String, message: String| case.invalid(&key, message);
+    let out_of_memory = |what: &str, n: f64| {
+        case.invalid(
+            "simulation.dx",
+            format!(
+                "cannot allocate {what} for {} particles: the machine is out of memory",
+                crate::limits::count(n)
+            ),
+        )
+    };
 
     // Lattice size per axis.
     let n: [usize; 3] = std::array::from_fn(|a| {
@@ -116,6 +299,10 @@ pub fn generate(case: &Case) -> Result<Particles, CaseError> {
 
     // (lattice index, region) claims; the last region to claim a point owns it.
     let mut claims: Vec<(u64, u32)> = Vec::new();
+    claims
+        .try_reserve(estimate.particles as usize)
+        .map_err(|_| out_of_memory("the lattice", estimate.particles))?;
+    let max_particles = case.limits.max_particles as usize;
     for (ri, region) in case.regions.iter().enumerate() {
         let Some((blo, bhi)) = bounds(&region.shape, dim) else {
             continue;
@@ -159,11 +346,22 @@ pub fn generate(case: &Case) -> Result<Particles, CaseError> {
                     let inside = d > -tol;
                     let in_shell = shell.is_none_or(|s| d < s - tol);
                     if inside && in_shell {
-                        let idx = (i + n[0] * (j + n[1] * k)) as u64;
+                        let idx = i as u64 + n[0] as u64 * (j as u64 + n[1] as u64 * k as u64);
                         claims.push((idx, ri as u32));
                     }
                 }
             }
+        }
+        if claims.len() > max_particles {
+            // The estimate is an upper bound for every shape; this guards the rule itself.
+            return Err(invalid(
+                format!("region[{ri}]"),
+                format!(
+                    "the regions up to this one already hold {} particles, past the limit of {}",
+                    claims.len(),
+                    max_particles
+                ),
+            ));
         }
         if claims.len() == before {
             return Err(invalid(
@@ -177,7 +375,10 @@ pub fn generate(case: &Case) -> Result<Particles, CaseError> {
         }
     }
     claims.sort_by_key(|c| c.0); // stable: equal points keep region order
-    let mut owners: Vec<(u64, u32)> = Vec::with_capacity(claims.len());
+    let mut owners: Vec<(u64, u32)> = Vec::new();
+    owners
+        .try_reserve(claims.len())
+        .map_err(|_| out_of_memory("the lattice", claims.len() as f64))?;
     for c in claims {
         match owners.last_mut() {
             Some(last) if last.0 == c.0 => *last = c,
@@ -190,6 +391,9 @@ pub fn generate(case: &Case) -> Result<Particles, CaseError> {
         dimension: dim,
         ..Default::default()
     };
+    parts
+        .try_reserve(owners.len())
+        .map_err(|_| out_of_memory("the particles", owners.len() as f64))?;
     let mut evaluators: HashMap<u32, Evaluator<'_>> = HashMap::new();
     for (ri, region) in case.regions.iter().enumerate() {
         if let Some(e) = &region.temp_init {
