@@ -1168,7 +1168,7 @@ impl Solver {
                         .chain(k.accel[i])
                         .chain(k.neighbour_reference.get(i).copied().unwrap_or_default())
                         .all(f64::is_finite);
-                    if !finite || !(k.rho[i] > 0.0) {
+                    if !finite || k.rho[i] <= 0.0 {
                         return bad(format!(
                             "particle {} has a non-finite velocity, density, pressure or rate",
                             k.id[i]

@@ -665,7 +665,7 @@ impl Instance {
         if matches!(s.state, State::Fatal) {
             return Err("the FMU state was taken in the Fatal state".into());
         }
-        if !s.start_time.is_finite() || !(s.time.is_finite() && s.time >= s.start_time) {
+        if !(s.start_time.is_finite() && s.time.is_finite() && s.time >= s.start_time) {
             return Err(format!(
                 "the FMU state's time {} s (start {} s) is not a finite time after its start",
                 Num(s.time),
