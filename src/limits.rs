@@ -154,7 +154,9 @@ pub fn resolves(t: f64, h: f64) -> bool {
 
 /// A count as a short number for messages (1.2e7, 350).
 pub fn count(n: f64) -> String {
-    if n < 1e6 {
+    if n.is_infinite() {
+        "more than 1e308".into()
+    } else if n < 1e6 {
         format!("{n:.0}")
     } else {
         format!("{n:.3e}")

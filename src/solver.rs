@@ -41,7 +41,7 @@ pub const DENSITY_BOUND: f64 = 0.3;
 pub enum SolverError {
     #[error("no phase named {0:?}")]
     UnknownPhase(String),
-    #[error("phase {name:?} is a {kind} phase: only walls with evolve_temp = false take a prescribed temperature")]
+    #[error("phase {name:?} is {kind} phase: only walls with evolve_temp = false take a prescribed temperature")]
     NotAFixedWall { name: String, kind: &'static str },
     #[error(
         "temperature {} K for phase {name:?} is not allowed: expected {}", Num(*.value), limits::TEMPERATURE.describe()
@@ -970,9 +970,9 @@ impl Solver {
             return Err(SolverError::NotAFixedWall {
                 name: name.to_string(),
                 kind: if phase.kind == PhaseKind::Fluid {
-                    "FLUID"
+                    "a FLUID"
                 } else {
-                    "evolving wall"
+                    "an evolving wall"
                 },
             });
         }

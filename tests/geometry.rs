@@ -189,7 +189,7 @@ fn initial_temperature_expressions_are_evaluated_per_particle() {
     );
     let err = geometry::generate(&c).unwrap_err().to_string();
     assert!(
-        err.contains("region[0].temp_init") && err.contains("> 0 K"),
+        err.contains("region[0].temp_init") && err.contains("(0, 100000] K"),
         "{err}"
     );
 }

@@ -64,7 +64,11 @@ impl Reporter<'_> {
             ));
         }
         if let Some(bad) = xs.iter().find(|x| !x.is_finite()) {
-            return Err(self.at(span(v), key, format!("component {bad} is not finite")));
+            return Err(self.at(
+                span(v),
+                key,
+                format!("component {} is not finite", Num(*bad)),
+            ));
         }
         let mut out = [0.0; 3];
         out[..dim].copy_from_slice(xs);
@@ -281,7 +285,10 @@ pub(super) fn validate(
                 return Err(r.at(
                     span(v),
                     "simulation.h_factor",
-                    format!("{h} is outside the supported range 1.0 ..= 3.0 (h / dx)"),
+                    format!(
+                        "{} is outside the supported range 1.0 ..= 3.0 (h / dx)",
+                        Num(h)
+                    ),
                 ));
             }
             h
@@ -295,7 +302,7 @@ pub(super) fn validate(
                 return Err(r.at(
                     span(v),
                     "simulation.dt_factor",
-                    format!("{f} is above 1.0; explicit conduction is unstable well before that (see README)"),
+                    format!("{} is above 1.0; explicit conduction is unstable well before that (see README)", Num(f)),
                 ));
             }
             f
@@ -309,7 +316,10 @@ pub(super) fn validate(
                 return Err(r.at(
                     span(v),
                     "simulation.eta_factor",
-                    format!("{e} is above 0.5: eta should be a small fraction of h"),
+                    format!(
+                        "{} is above 0.5: eta should be a small fraction of h",
+                        Num(e)
+                    ),
                 ));
             }
             e
@@ -354,7 +364,11 @@ pub(super) fn validate(
             if (0.0..=hi).contains(&x) {
                 Ok(x)
             } else {
-                Err(r.at(span(d), key, format!("{x} is outside 0 ..= {hi} ({hint})")))
+                Err(r.at(
+                    span(d),
+                    key,
+                    format!("{} is outside 0 ..= {hi} ({hint})", Num(x)),
+                ))
             }
         };
         Some(super::FluidParams {
@@ -632,6 +646,31 @@ pub(super) fn validate(
     })
 }
 
+/// An output interval must be resolvable at the run's end time (from a start of 1e16 s no
+/// interval below a few seconds is).
+fn resolvable(
+    r: &Reporter,
+    at: Option<std::ops::Range<usize>>,
+    key: &str,
+    dt: f64,
+    sim: &Simulation,
+) -> Result<()> {
+    if limits::resolves(sim.end_time, dt) {
+        return Ok(());
+    }
+    Err(r.at(
+        at,
+        key,
+        format!(
+            "an interval of {} s cannot be resolved in double precision at t = {} s (it would \
+             be off by more than {} of itself): keep times closer to 0, e.g. start at 0",
+            Num(dt),
+            Num(sim.end_time),
+            Num(limits::TIME_RESOLUTION)
+        ),
+    ))
+}
+
 fn validate_output(
     r: &Reporter,
     o: Option<&super::file::OutputFile>,
@@ -691,6 +730,7 @@ fn validate_output(
     // Output a run would write: bounded, with the count in the refusal.
     let bounded = |v: &Spanned<f64>, key: &str, max: f64, what: &str| -> Result<f64> {
         let dt = r.positive(v, key, "s")?;
+        resolvable(r, span(v), key, dt, sim)?;
         let n = duration / dt;
         if n > max {
             return Err(r.at(
@@ -724,7 +764,10 @@ fn validate_output(
             limits::MAX_MONITOR_ROWS,
             "monitor rows",
         )?,
-        None => duration / 100.0,
+        None => {
+            resolvable(r, None, "output.monitor_interval", duration / 100.0, sim)?;
+            duration / 100.0
+        }
     };
     let directory = o.directory.clone().unwrap_or_else(|| "output".into());
     if directory.trim().is_empty() {
@@ -807,14 +850,14 @@ fn validate_domain(r: &Reporter, raw: &CaseFile, sim: &Simulation) -> Result<Dom
                 return Err(r.at(
                     span(p),
                     "domain.periodic",
-                    format!("axis {a} is periodic but its length {len} m is not a whole number of particle spacings (dx = {})", sim.dx),
+                    format!("axis {a} is periodic but its length {} m is not a whole number of particle spacings (dx = {})", Num(len), Num(sim.dx)),
                 ));
             }
             if len < 2.0 * support {
                 return Err(r.at(
                     span(p),
                     "domain.periodic",
-                    format!("axis {a} is periodic but its length {len} m is shorter than twice the kernel support ({support} m)"),
+                    format!("axis {a} is periodic but its length {} m is shorter than twice the kernel support ({} m)", Num(len), Num(support)),
                 ));
             }
         }
@@ -920,7 +963,11 @@ fn validate_region(
                 return Err(r.at(
                     span(hi_s),
                     key("hi"),
-                    format!("component {a} ({}) is not above lo ({})", hi[a], lo[a]),
+                    format!(
+                        "component {a} ({}) is not above lo ({})",
+                        Num(hi[a]),
+                        Num(lo[a])
+                    ),
                 ));
             }
             Shape::Box { lo, hi }
@@ -1144,14 +1191,18 @@ fn motion(
                     ));
                 }
                 if let Some(bad) = row.iter().find(|x| !x.is_finite()) {
-                    return Err(r.at(at, format!("{k}.rows[{n}]"), format!("{bad} is not finite")));
+                    return Err(r.at(
+                        at,
+                        format!("{k}.rows[{n}]"),
+                        format!("{} is not finite", Num(*bad)),
+                    ));
                 }
                 if let Some(&prev) = time.last() {
                     if row[0] <= prev {
                         return Err(r.at(
                             at,
                             format!("{k}.rows[{n}]"),
-                            format!("time {} s is not after the previous row's {prev} s: times must increase", row[0]),
+                            format!("time {} s is not after the previous row's {} s: times must increase", Num(row[0]), Num(prev)),
                         ));
                     }
                 }

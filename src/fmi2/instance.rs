@@ -239,6 +239,10 @@ impl Instance {
                 "the case has energy_transport = false; every FMU variable is thermal".into(),
             ));
         }
+        // A case too big for its budget is refused here, before anything is allocated.
+        if let Err(e) = crate::geometry::check_budget(&case) {
+            return Err((logger, e.to_string()));
+        }
         let variables = variables(&case);
         let materials = Material::of_case(&case);
         let n = variables.len();
@@ -301,8 +305,8 @@ impl Instance {
     fn variable(&self, vr: fmi2ValueReference) -> CallResult<&Variable> {
         self.variables.get(vr as usize).ok_or_else(|| {
             CallError::refused(format!(
-                "unknown value reference {vr} (this FMU has 0..{})",
-                self.variables.len()
+                "unknown value reference {vr} (this FMU's value references are 0 to {})",
+                self.variables.len().saturating_sub(1)
             ))
         })
     }
@@ -310,10 +314,14 @@ impl Instance {
     /// The case with the current parameter values applied.
     fn case_now(&self) -> Case {
         let mut case = self.base_case.clone();
+        let base = &self.base_case.simulation;
         case.simulation.start_time = self.start_time;
-        if let Some(stop) = self.stop_time {
-            case.simulation.end_time = stop.max(self.start_time + f64::EPSILON);
-        }
+        // The run ends at the stop time; without one, it lasts as long as the case's own
+        // (whatever the start: a start past the case's end_time is no negative duration).
+        case.simulation.end_time = match self.stop_time {
+            Some(stop) => stop,
+            None => self.start_time + (base.end_time - base.start_time),
+        };
         for (p, m) in case.phases.iter_mut().zip(&self.materials) {
             p.temp_0 = m.temp_0;
             p.heat_cap = m.heat_cap;

@@ -412,10 +412,14 @@ pub fn generate(case: &Case) -> Result<Particles, CaseError> {
                 let t = eval(p).map_err(|m| {
                     invalid(format!("region[{ri}].temp_init"), format!("at {p:?}: {m}"))
                 })?;
-                if !(t.is_finite() && t > 0.0) {
+                if !crate::limits::TEMPERATURE.contains(t) {
                     return Err(invalid(
                         format!("region[{ri}].temp_init"),
-                        format!("gives {t} K at {p:?}: expected an absolute temperature > 0 K"),
+                        format!(
+                            "gives {} K at {p:?}: expected an absolute temperature, {}",
+                            crate::Num(t),
+                            crate::limits::TEMPERATURE.describe()
+                        ),
                     ));
                 }
                 t
@@ -426,11 +430,18 @@ pub fn generate(case: &Case) -> Result<Particles, CaseError> {
     }
     drop(evaluators);
 
+    // CSV particles, with the region and file line of each, for the spacing check.
+    let lattice = parts.len();
+    let mut origins: Vec<(usize, usize)> = Vec::new();
     for (ri, region) in case.regions.iter().enumerate() {
         if let Shape::Csv { path } = &region.shape {
+            let before = parts.len();
             csv_particles::read(case, ri, path, &mut parts)?;
+            // Rows are read in order, the header on line 1.
+            origins.extend((0..parts.len() - before).map(|k| (ri, k + 2)));
         }
     }
+    check_spacing(case, &parts, lattice, &origins)?;
 
     if parts.is_empty() {
         return Err(invalid(
@@ -439,4 +450,98 @@ pub fn generate(case: &Case) -> Result<Particles, CaseError> {
         ));
     }
     Ok(parts)
+}
+
+/// Particles closer than this fraction of dx overlap: their pair terms (`|r|^2 + eta^2` with
+/// eta = 0.1 h) would couple them far more strongly than any lattice neighbours.
+pub const MIN_GAP: f64 = 0.5;
+
+/// Refuses CSV particles (from index `first` on, with their region and file line in
+/// `origins`) that lie closer than [`MIN_GAP`] dx to any other particle: a duplicated row, or
+/// a point on top of a lattice region.
+fn check_spacing(
+    case: &Case,
+    parts: &Particles,
+    first: usize,
+    origins: &[(usize, usize)],
+) -> Result<(), CaseError> {
+    if first == parts.len() {
+        return Ok(());
+    }
+    let dx = case.simulation.dx;
+    let gap = MIN_GAP * dx;
+    let lo = case.domain.lo;
+    let cell = |p: [f64; 3]| -> [i64; 3] {
+        std::array::from_fn(|a| ((p[a] - lo[a]) / gap).floor() as i64)
+    };
+    let mut grid: rustc_hash::FxHashMap<[i64; 3], Vec<u32>> = Default::default();
+    for i in 0..parts.len() {
+        grid.entry(cell(parts.position(i)))
+            .or_default()
+            .push(i as u32);
+    }
+    let dim = case.simulation.dimension;
+    let reach: [i64; 3] = std::array::from_fn(|a| i64::from(a < dim));
+    for i in first..parts.len() {
+        let p = parts.position(i);
+        let c = cell(p);
+        for dz in -reach[2]..=reach[2] {
+            for dy in -reach[1]..=reach[1] {
+                for dxc in -reach[0]..=reach[0] {
+                    let Some(others) = grid.get(&[c[0] + dxc, c[1] + dy, c[2] + dz]) else {
+                        continue;
+                    };
+                    for &j in others {
+                        let j = j as usize;
+                        if j == i || (j > i && j >= first) {
+                            continue; // each CSV pair once, from its later particle
+                        }
+                        let q = parts.position(j);
+                        let r = (0..3).map(|a| (p[a] - q[a]).powi(2)).sum::<f64>().sqrt();
+                        if r < gap {
+                            let (ri, line) = origins[i - first];
+                            let other = if j >= first {
+                                let (rj, lj) = origins[j - first];
+                                if rj == ri {
+                                    format!("line {lj}")
+                                } else {
+                                    format!("line {lj} of region[{rj}]'s file")
+                                }
+                            } else {
+                                format!("a particle of region[{}]", owner_region(case, q))
+                            };
+                            return Err(case.invalid(
+                                &format!("region[{ri}].file"),
+                                format!(
+                                    "{}: line {line}: the particle at {p:?} is {} m from {other}: \
+                                     particles closer than {MIN_GAP} dx ({} m) overlap (a \
+                                     duplicated row, or a point on top of another region)",
+                                    match &case.regions[ri].shape {
+                                        Shape::Csv { path } => path.display().to_string(),
+                                        _ => String::new(),
+                                    },
+                                    crate::Num(r),
+                                    crate::Num(gap)
+                                ),
+                            ));
+                        }
+                    }
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The last lattice region whose shape holds `p` (the one that owns it), for messages.
+fn owner_region(case: &Case, p: [f64; 3]) -> usize {
+    let dim = case.simulation.dimension;
+    case.regions
+        .iter()
+        .enumerate()
+        .rev()
+        .find(|(_, r)| {
+            depth(&r.shape, p, dim, [false; 3]).is_some_and(|d| d > -1e-9 * case.simulation.dx)
+        })
+        .map_or(0, |(k, _)| k)
 }
