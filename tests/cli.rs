@@ -220,3 +220,95 @@ fn a_moving_case_benches_after_advancing_and_its_run_reports_list_rebuilds() {
     let rebuilds: u64 = line.split_whitespace().nth(3).unwrap().parse().unwrap();
     assert!(rebuilds >= 1, "{line}");
 }
+
+/// Runs the tool, which must fail, and returns what it wrote to stderr.
+fn stderr_of_failure(cmd: &mut Command) -> String {
+    let out = cmd.output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(!out.status.success(), "succeeded: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+    err
+}
+
+#[test]
+fn a_closed_pipe_ends_check_quietly() {
+    use std::io::Read;
+    use std::process::Stdio;
+    let mut child = tool()
+        .args(["check", "examples/slab.toml"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Read one line, then close the pipe, as `| head -1` does.
+    let mut first = [0u8; 16];
+    child
+        .stdout
+        .as_mut()
+        .unwrap()
+        .read_exact(&mut first)
+        .unwrap();
+    drop(child.stdout.take());
+    let status = child.wait().unwrap();
+    let mut err = String::new();
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut err)
+        .unwrap();
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(status.success(), "{status:?}: {err}");
+}
+
+#[test]
+fn limits_come_from_the_environment_and_bad_arguments_are_refused() {
+    // A host that knows its machine lowers (or raises) the budget without editing the case.
+    let err = stderr_of_failure(
+        tool()
+            .args(["check", "examples/slab.toml"])
+            .env("SPH_THERMAL_MAX_PARTICLES", "100"),
+    );
+    assert!(
+        err.contains("particles") && err.contains("limit of 100"),
+        "{err}"
+    );
+    let err = stderr_of_failure(
+        tool()
+            .args(["check", "examples/slab.toml"])
+            .env("SPH_THERMAL_MAX_PARTICLES", "lots"),
+    );
+    assert!(
+        err.contains("SPH_THERMAL_MAX_PARTICLES = \"lots\""),
+        "{err}"
+    );
+    let err =
+        stderr_of_failure(tool().args(["--threads", "100000", "check", "examples/slab.toml"]));
+    assert!(err.contains("100000") && err.contains("1..=1024"), "{err}");
+}
+
+#[test]
+fn check_and_run_refuse_a_case_whose_steps_would_never_end() {
+    let dir = tempfile::tempdir().unwrap();
+    let case = dir.path().join("stiff.toml");
+    // The winding as a conductor of 1e9 W/m/K: 1.3e7 substeps per 10 s monitor interval.
+    let text = std::fs::read_to_string("examples/emotor_cooling.toml")
+        .unwrap()
+        .replace("heat_cond = 400.0", "heat_cond = 1e9");
+    std::fs::write(&case, text).unwrap();
+    let err = stderr_of_failure(tool().args(["check", case.to_str().unwrap()]));
+    assert!(
+        err.contains("substeps") && err.contains("max_substeps"),
+        "{err}"
+    );
+    let out = dir.path().join("out");
+    let err = stderr_of_failure(tool().args([
+        "run",
+        case.to_str().unwrap(),
+        "-q",
+        "-o",
+        out.to_str().unwrap(),
+    ]));
+    assert!(err.contains("substeps"), "{err}");
+    assert!(!out.exists(), "a refused run writes nothing");
+}
