@@ -424,9 +424,12 @@ impl CellList {
         r2max: f64,
         mut f: impl FnMut(usize, [f64; 3], f64),
     ) {
-        debug_assert!(
-            (0..self.dim).all(|a| r2max.sqrt() <= SUB as f64 * self.cell[a] * (1.0 + 1e-12))
-        );
+        // The 2 SUB + 1 cells around a particle reach the radius, or span the whole axis (a
+        // domain narrower than the kernel support has a single cell on that axis).
+        debug_assert!((0..self.dim).all(|a| {
+            r2max.sqrt() <= SUB as f64 * self.cell[a] * (1.0 + 1e-12)
+                || (!self.periodic[a] && self.n[a] <= 2 * SUB + 1)
+        }));
         let p = parts.position(i);
         let [ax, ay, az] = std::array::from_fn(|a| {
             around(

@@ -503,7 +503,7 @@ impl Case {
     fn parse(src: &str, origin: &str, base_dir: &Path, confined: bool) -> Result<Case, CaseError> {
         let raw: file::CaseFile = toml::from_str(src).map_err(|e| CaseError::Parse {
             origin: origin.to_string(),
-            message: e.to_string(),
+            message: shorten_numbers(&e.to_string()),
         })?;
         validate::validate(raw, src, origin, base_dir, confined)
     }
@@ -532,9 +532,47 @@ impl Case {
     }
 }
 
+/// The parser prints a float it did not expect in full (`1e308` as 309 digits): every run of
+/// more than 20 digits (with its decimal point) is written as a short number instead.
+fn shorten_numbers(message: &str) -> String {
+    let mut out = String::with_capacity(message.len());
+    let mut run = String::new();
+    let flush = |run: &mut String, out: &mut String| {
+        let digits = run.chars().filter(char::is_ascii_digit).count();
+        match run.parse::<f64>() {
+            Ok(x) if digits > 20 => out.push_str(&crate::Num(x).to_string()),
+            _ => out.push_str(run),
+        }
+        run.clear();
+    };
+    for c in message.chars() {
+        if c.is_ascii_digit() || (c == '.' && !run.is_empty()) {
+            run.push(c);
+        } else {
+            flush(&mut run, &mut out);
+            out.push(c);
+        }
+    }
+    flush(&mut run, &mut out);
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn parse_errors_print_short_numbers() {
+        let err = Case::from_toml("[simulation]\ndimension = 1e308\n", "<t>", Path::new("."))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("floating point `1e308`"), "{err}");
+        assert!(err.len() < 300, "{err}");
+        assert_eq!(
+            shorten_numbers("at line 7, column 13"),
+            "at line 7, column 13"
+        );
+    }
 
     fn close(a: [f64; 3], b: [f64; 3]) -> bool {
         (0..3).all(|k| (a[k] - b[k]).abs() < 1e-12)

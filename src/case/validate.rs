@@ -203,6 +203,24 @@ fn validate_limits(r: &Reporter, l: Option<&super::file::LimitsFile>) -> Result<
     Ok(out)
 }
 
+/// `text` quoted for a message, cut to its first `max` characters ("(((((...") so a huge
+/// value does not become a huge message.
+fn quoted_start(text: &str, max: usize) -> String {
+    if text.chars().count() <= max {
+        format!("{text:?}")
+    } else {
+        let start: String = text.chars().take(max).collect();
+        format!("{start:?}... ({} bytes)", text.len())
+    }
+}
+
+/// Most phases a case may define (particles store their phase in 16 bits; an FMU has about
+/// ten variables a phase).
+const MAX_PHASES: usize = 1024;
+
+/// Longest phase name (FMI variable names are built from it).
+const MAX_NAME: usize = 64;
+
 /// Phase names become FMI variable names (`oil.T_mean`): identifiers only.
 fn is_identifier(name: &str) -> bool {
     let mut chars = name.chars();
@@ -480,12 +498,32 @@ pub(super) fn validate(
     if raw.phases.is_empty() {
         return Err(r.at(None, "phase", "the case defines no [[phase]] table"));
     }
+    if raw.phases.len() > MAX_PHASES {
+        return Err(r.at(
+            None,
+            "phase",
+            format!(
+                "the case defines {} phases: at most {MAX_PHASES} are supported",
+                raw.phases.len()
+            ),
+        ));
+    }
     let mut phases: Vec<Phase> = Vec::with_capacity(raw.phases.len());
     for (i, p) in raw.phases.iter().enumerate() {
         ctx.locate(format!("phase[{i}]"), p.span());
         let p = p.get_ref();
         let key = |k: &str| format!("phase[{i}].{k}");
         let name = p.name.get_ref();
+        if name.len() > MAX_NAME {
+            return Err(r.at(
+                span(&p.name),
+                key("name"),
+                format!(
+                    "{} is too long: at most {MAX_NAME} characters (it becomes an FMI variable name)",
+                    quoted_start(name, 20)
+                ),
+            ));
+        }
         if !is_identifier(name) {
             return Err(r.at(
                 span(&p.name),
@@ -1049,8 +1087,8 @@ fn validate_region(
                     span(e),
                     key("temp_init"),
                     format!(
-                        "{:?} is not a valid expression of x, y, z: {msg}",
-                        e.get_ref()
+                        "{} is not a valid expression of x, y, z: {msg}",
+                        quoted_start(e.get_ref(), 60)
                     ),
                 )
             })?;

@@ -3,6 +3,8 @@
 
 use std::path::Path;
 
+pub mod fmi;
+
 use sph_thermal::{Case, Solver};
 
 pub fn case(toml: &str) -> Case {
