@@ -127,6 +127,13 @@ fn a_small_case_in_a_vast_domain_holds_memory_for_its_particles_only() {
     vast.advance_to(1.0).unwrap();
     let m = vast.monitors();
     assert!(m.first_non_finite().is_none());
+    // As an FMU: instantiates, initialises and steps.
+    let f = fmu_of(&small_case([-50.0, -50.0], [50.0, 50.0], ""));
+    unsafe {
+        let c = ready(&f, 0.0);
+        assert_eq!(fmi2DoStep(c, 0.0, 0.5, 1), fmi2OK);
+        fmi2FreeInstance(c);
+    }
     // 3D: a 10 m box in a domain of +-1e6 m at dx = 1 m fills and runs.
     let text = "[simulation]\ndimension = 3\ndx = 1.0\nend_time = 1e6\nenergy_transport = true\n\
         [domain]\nlo = [-1e6, -1e6, -1e6]\nhi = [1e6, 1e6, 1e6]\n\
@@ -627,4 +634,19 @@ fn the_c_api_refuses_a_step_that_would_never_end() {
         assert_eq!(sph_time(s), 1.0);
         sph_free(s);
     }
+}
+
+#[test]
+fn a_case_with_more_phases_than_particles_can_index_is_refused() {
+    let mut text = small_case([-0.004, 0.0], [0.012, 0.008], "");
+    for k in 0..1100 {
+        text.push_str(&format!(
+            "[[phase]]\nname = \"w{k}\"\ntype = \"WALL\"\nrho_0 = 1.0\ntemp_0 = 300.0\nheat_cap = 1.0\nheat_cond = 1.0\n"
+        ));
+    }
+    let err = case_of(&text).err().unwrap();
+    assert!(
+        err.contains("1102 phases") && err.contains("at most 1024"),
+        "{err}"
+    );
 }
