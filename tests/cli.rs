@@ -29,6 +29,11 @@ fn check_reports_counts_time_step_and_memory() {
         "{text}"
     );
     assert!(text.contains("measured stability limit"), "{text}");
+    assert!(
+        text.contains("budget: estimated 464 particles")
+            && text.contains("limits: 2.000e7 particles, 16.00 GiB"),
+        "{text}"
+    );
 }
 
 #[test]

@@ -650,3 +650,21 @@ fn a_case_with_more_phases_than_particles_can_index_is_refused() {
         "{err}"
     );
 }
+
+#[test]
+fn messages_read_as_english() {
+    let mut s = solver_of(EMOTOR).unwrap();
+    let err = s
+        .set_wall_temperature("winding", 300.0)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("\"winding\" is an evolving wall phase"),
+        "{err}"
+    );
+    let err = s
+        .set_wall_temperature("oil", 300.0)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("\"oil\" is a FLUID phase"), "{err}");
+}

@@ -164,6 +164,7 @@ type Result<T> = std::result::Result<T, Box<dyn std::error::Error + Send + Sync>
 
 fn check(path: &Path, iterations: usize) -> Result<()> {
     let case = Case::load(path)?;
+    let estimate = sph_thermal::geometry::check_budget(&case)?;
     let solver = Solver::new(case)?;
     // The schedule a run would follow, checked as `run` checks it.
     sph_thermal::run::plan(&solver)?;
@@ -257,6 +258,15 @@ fn check(path: &Path, iterations: usize) -> Result<()> {
         "memory: {:.1} MiB ({:.0} bytes per particle)",
         info.bytes as f64 / (1 << 20) as f64,
         info.bytes as f64 / total as f64
+    );
+    let limits = &solver.case().limits;
+    say!(
+        "budget: estimated {} particles and {} before building (limits: {} particles, {}, {} substeps a call)",
+        sph_thermal::limits::count(estimate.particles),
+        sph_thermal::limits::bytes(estimate.bytes()),
+        sph_thermal::limits::count(limits.max_particles as f64),
+        sph_thermal::limits::bytes(limits.max_bytes as f64),
+        sph_thermal::limits::count(limits.max_substeps as f64)
     );
     Ok(())
 }
