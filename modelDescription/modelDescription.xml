@@ -23,6 +23,9 @@
     <Unit name="W/(m.K)">
       <BaseUnit kg="1" m="1" s="-3" K="-1"/>
     </Unit>
+    <Unit name="W/K">
+      <BaseUnit kg="1" m="2" s="-3" K="-1"/>
+    </Unit>
   </UnitDefinitions>
   <LogCategories>
     <Category name="logStatusWarning" description="Messages with status fmi2Warning"/>

@@ -129,6 +129,9 @@ pub const HEAT_CAP: Range = Range::closed(1e-2, 1e6, "J/kg/K");
 pub const HEAT_COND: Range = Range::closed(1e-6, 1e9, "W/m/K");
 /// Heat generated inside a wall, either sign [W].
 pub const HEAT_SOURCE: Range = Range::closed(-1e12, 1e12, "W");
+/// Conductance of a Robin interface to the outside (`P.G_ext`): 0 is adiabatic; 1e9 W/K
+/// holds the surface at `T_ext` for any wall a case can hold.
+pub const CONDUCTANCE: Range = Range::closed(0.0, 1e9, "W/K");
 /// Dynamic viscosity (pitch is about 1e8; oils are 1e-3 .. 1).
 pub const VISCOSITY: Range = Range::closed(0.0, 1e8, "Pa s");
 /// Speed of sound of the weakly-compressible fluid.

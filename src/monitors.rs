@@ -107,6 +107,43 @@ impl WallSurface {
     }
 }
 
+/// The outer surface of a wall phase: where the body has no particles of any phase beyond it
+/// (a free face, toward the outside a Robin interface couples to). With the colour of all
+/// particles `chi = sum_j V_j W(x - x_j)`, `|grad chi|` integrates across a free face to 1
+/// over a band of one support on either side; the body holds the inner half, so
+/// `sum V_i |grad chi|_i` over its particles is half the outer area, and the terms vanish
+/// inside the body and along faces that touch another phase (the colour is full there).
+/// Returns (particle id, `V_i |grad chi|_i`) for the particles of `phase` on it.
+pub fn outer_surface(
+    parts: &Particles,
+    cells: &CellList,
+    kernel: &(impl Kernel + ?Sized),
+    phase: u16,
+) -> Vec<(u32, f64)> {
+    let raw: Vec<(u32, f64, f64)> = (0..parts.len())
+        .into_par_iter()
+        .filter(|&i| parts.phase[i] == phase)
+        .map(|i| {
+            let mut g = [0.0; 3];
+            cells.for_each_neighbour(parts, i, |j, d, r2| {
+                let s = parts.volume(j) * kernel.dw_dr_over_r(r2.sqrt());
+                for a in 0..3 {
+                    g[a] += s * d[a];
+                }
+            });
+            let g = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+            (parts.id[i], parts.volume(i) * g, g)
+        })
+        .collect();
+    // Inside the body and along wetted faces the gradient cancels to round-off; at a free
+    // face it is of order 1 / support.
+    let floor = 1e-6 / kernel.support();
+    raw.into_iter()
+        .filter(|w| w.2 > floor)
+        .map(|w| (w.0, w.1))
+        .collect()
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct WallMonitor {
     pub name: String,
@@ -126,6 +163,9 @@ pub struct WallMonitor {
     pub t_ref: f64,
     /// q / (T_surface - T_ref) [W/m^2/K].
     pub htc: f64,
+    /// Energy taken in from outside through a Robin interface since the start [J] (`None`:
+    /// the wall has none).
+    pub external_energy: Option<f64>,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -160,6 +200,9 @@ impl Monitors {
             for f in ["Q", "E", "T_mean", "T_surface", "A", "q", "T_ref", "htc"] {
                 c.push(format!("{}.{f}", w.name));
             }
+            if w.external_energy.is_some() {
+                c.push(format!("{}.E_ext", w.name));
+            }
         }
         for f in &self.fluids {
             for k in ["T_mean", "T_min", "T_max"] {
@@ -182,6 +225,7 @@ impl Monitors {
                 w.t_ref,
                 w.htc,
             ]);
+            v.extend(w.external_energy);
         }
         for f in &self.fluids {
             v.extend([f.t_mean, f.t_min, f.t_max]);

@@ -59,6 +59,10 @@ pub enum SolverError {
     SnapshotMismatch { particles: usize, expected: usize },
     #[error("state refused: {0}")]
     BadSnapshot(String),
+    #[error("phase {0:?} has no Robin interface (set robin = true on an evolving wall)")]
+    NotRobin(String),
+    #[error("conductance {} W/K for phase {name:?} is not allowed: expected {}", Num(*.value), limits::CONDUCTANCE.describe())]
+    BadConductance { name: String, value: f64 },
     /// The simulation went unstable; it stops before writing nonsense.
     #[error("unstable at t = {} s: particle {id} (phase {phase:?}) at ({x:.6e}, {y:.6e}, {z:.6e}) has {what}; {count} particle(s) affected. Reduce dt_factor, raise sound_speed or refine dx", crate::significant(*.time))]
     Unstable {
@@ -150,6 +154,13 @@ pub struct Solver {
     energy_steps: u64,
     /// Particle shifting directions (scratch, reused every step).
     shift: Vec<[f64; 3]>,
+    /// Robin interfaces, per phase: the outside temperature [K] and conductance [W/K] set
+    /// from outside, and the energy taken in through them since the start [J].
+    robin_t: Vec<f64>,
+    robin_g: Vec<f64>,
+    external_energy: Vec<f64>,
+    /// Each particle's share of its phase's outer surface, by particle id (0 elsewhere).
+    robin_weight: Vec<f64>,
     /// Heat into each phase from the others in the last step [W] (scratch).
     phase_cross: Vec<f64>,
 }
@@ -185,6 +196,8 @@ pub struct Snapshot {
     pub temp: Vec<f64>,
     pub wall_energy: Vec<f64>,
     pub heat_source: Vec<f64>,
+    /// Per phase: Robin outside temperature [K], conductance [W/K] and energy taken in [J].
+    pub external: Vec<[f64; 3]>,
     /// Present when the fluid moves.
     pub kinematics: Option<Kinematics>,
 }
@@ -220,6 +233,22 @@ impl Solver {
         }
         let s = Self::with_particles(case, parts);
         s.check_time_step()?;
+        for (pi, p) in s.case.phases.iter().enumerate().filter(|(_, p)| p.robin) {
+            let on_surface = (0..s.parts.len()).any(|i| {
+                s.parts.phase[i] as usize == pi && s.robin_weight[s.parts.id[i] as usize] > 0.0
+            });
+            if !on_surface {
+                return Err(s.case.invalid(
+                    &format!("phase[{pi}]"),
+                    format!(
+                        "phase {:?} has robin = true but no outer surface: every face of it \
+                         touches other particles (a Robin interface needs a free face, toward \
+                         the outside)",
+                        p.name
+                    ),
+                ));
+            }
+        }
         s.check_hydrostatic_start()?;
         Ok(s)
     }
@@ -326,6 +355,10 @@ impl Solver {
             wall_poses: Vec::new(),
             shift: Vec::new(),
             phase_cross: Vec::new(),
+            robin_t: Vec::new(),
+            robin_g: Vec::new(),
+            external_energy: Vec::new(),
+            robin_weight: Vec::new(),
             energy_lag: 0.0,
             energy_pending: 0,
             energy_steps: 0,
@@ -537,6 +570,19 @@ impl Solver {
         self.cross = vec![0.0; self.parts.len()];
         self.heat_source.resize(self.case.phases.len(), 0.0);
         self.source_rate = vec![0.0; self.case.phases.len()];
+        let phases = &self.case.phases;
+        self.robin_t = phases.iter().map(|p| p.temp_0).collect();
+        self.robin_g = vec![0.0; phases.len()];
+        self.external_energy = vec![0.0; phases.len()];
+        self.robin_weight = vec![0.0; self.parts.len()];
+        for (pi, _) in phases.iter().enumerate().filter(|(_, p)| p.robin) {
+            let surface =
+                crate::monitors::outer_surface(&self.parts, &self.cells, &self.kernel, pi as u16);
+            let area: f64 = surface.iter().map(|w| w.1).sum();
+            for (id, w) in surface {
+                self.robin_weight[id as usize] = w / area;
+            }
+        }
         self.temp_next = self.parts.temp.clone();
         let parts = &self.parts;
         self.diffusion_time = (0..parts.len())
@@ -755,6 +801,7 @@ impl Solver {
         (self.energy_lag, self.energy_pending) = (0.0, 0);
         self.energy_steps += 1;
         self.conduction_sweep(dt);
+        self.robin_exchange(dt);
         // Wall energy from the same pair terms and temperatures as the update, so the
         // budget closes to round-off: Q_w = -sum_{j in w} cross_j.
         if self.is_moving() {
@@ -775,6 +822,76 @@ impl Solver {
             }
         }
         std::mem::swap(&mut self.parts.temp, &mut self.temp_next);
+    }
+
+    /// The Robin interfaces over a step of `dt`, on the temperatures the conduction step
+    /// produced: each outer-surface particle exchanges `G w_i (T_ext - T_i)` with the
+    /// outside, point-implicitly (`T_i = (T_i* + dt a T_ext) / (1 + dt a)`, `a = G w_i / m_i
+    /// cp_i`), so any conductance is stable and a large one holds the surface at `T_ext`. The
+    /// energy taken in is what the temperatures gained, so the budget closes to round-off.
+    fn robin_exchange(&mut self, dt: f64) {
+        if self.robin_g.iter().all(|&g| g == 0.0) {
+            return;
+        }
+        let p = &self.parts;
+        for i in 0..p.len() {
+            let w = self.robin_weight[p.id[i] as usize];
+            let ph = p.phase[i] as usize;
+            let g = self.robin_g[ph];
+            if w == 0.0 || g == 0.0 {
+                continue;
+            }
+            let c = p.capacity(i);
+            let a = g * w / c;
+            let t_star = self.temp_next[i];
+            let t = (t_star + dt * a * self.robin_t[ph]) / (1.0 + dt * a);
+            self.temp_next[i] = t;
+            self.external_energy[ph] += c * (t - t_star);
+        }
+    }
+
+    /// Sets the outside temperature [K] and conductance [W/K] of a wall's Robin interface
+    /// (held until changed; a conductance of 0 makes the outer surface adiabatic).
+    pub fn set_external(&mut self, name: &str, t_ext: f64, g_ext: f64) -> Result<(), SolverError> {
+        let pi = self.phase_named(name)?;
+        if !self.case.phases[pi].robin {
+            return Err(SolverError::NotRobin(name.to_string()));
+        }
+        check_temperature(name, t_ext)?;
+        if !limits::CONDUCTANCE.contains(g_ext) {
+            return Err(SolverError::BadConductance {
+                name: name.to_string(),
+                value: g_ext,
+            });
+        }
+        self.robin_t[pi] = t_ext;
+        self.robin_g[pi] = g_ext;
+        Ok(())
+    }
+
+    /// Heat into phase `pi` through its Robin interface at the current temperatures [W]:
+    /// `G_ext (T_ext - T_surface)`, with the outer surface's weighted temperature.
+    pub fn external_heat_flow(&self, pi: usize) -> f64 {
+        let p = &self.parts;
+        let (t_ext, g) = (self.robin_t[pi], self.robin_g[pi]);
+        (0..p.len())
+            .filter(|&i| p.phase[i] as usize == pi)
+            .map(|i| g * self.robin_weight[p.id[i] as usize] * (t_ext - p.temp[i]))
+            .sum()
+    }
+
+    /// Energy each phase has taken in through its Robin interface since the start [J].
+    pub fn external_energies(&self) -> &[f64] {
+        &self.external_energy
+    }
+
+    /// Area of each phase's outer surface (its Robin interface) [m^2; 2D: per metre].
+    pub fn outer_area(&self, name: &str) -> Option<f64> {
+        let pi = self.case.phase_index(name)?;
+        let surface =
+            crate::monitors::outer_surface(&self.parts, &self.cells, &self.kernel, pi as u16);
+        // The body holds the inner half of the colour gradient's band.
+        Some(2.0 * surface.iter().map(|w| w.1).sum::<f64>())
     }
 
     /// Checks every particle for non-finite values and runaway temperature or density.
@@ -1048,6 +1165,9 @@ impl Solver {
             temp: self.parts.temp.clone(),
             wall_energy: self.wall_energy.clone(),
             heat_source: self.heat_source.clone(),
+            external: (0..self.case.phases.len())
+                .map(|p| [self.robin_t[p], self.robin_g[p], self.external_energy[p]])
+                .collect(),
             kinematics: self.fluid.as_ref().map(|_| {
                 let p = &self.parts;
                 Kinematics {
@@ -1108,6 +1228,19 @@ impl Solver {
             .find(|w| !limits::HEAT_SOURCE.contains(**w))
         {
             return bad(format!("a heat source of {} W", Num(*w)));
+        }
+        if s.external.len() != self.case.phases.len() {
+            return bad("Robin interfaces of another case".into());
+        }
+        if let Some([t, g, e]) = s.external.iter().find(|[t, g, e]| {
+            !(limits::TEMPERATURE.contains(*t) && limits::CONDUCTANCE.contains(*g) && e.is_finite())
+        }) {
+            return bad(format!(
+                "a Robin interface at {} K, {} W/K, {} J",
+                Num(*t),
+                Num(*g),
+                Num(*e)
+            ));
         }
         match (&s.kinematics, &self.fluid) {
             (None, None) => Ok(()),
@@ -1215,6 +1348,9 @@ impl Solver {
         (self.energy_lag, self.energy_pending) = (0.0, 0);
         self.parts.temp.copy_from_slice(&s.temp);
         self.wall_energy.copy_from_slice(&s.wall_energy);
+        for (p, [t, g, e]) in s.external.iter().enumerate() {
+            (self.robin_t[p], self.robin_g[p], self.external_energy[p]) = (*t, *g, *e);
+        }
         if let Some(k) = &s.kinematics {
             self.cells
                 .restore_reference(&mut self.parts, &k.neighbour_reference);
@@ -1266,6 +1402,9 @@ impl Solver {
                     } else {
                         0.0
                     },
+                    external_energy: self.case.phases[s.phase as usize]
+                        .robin
+                        .then(|| self.external_energy[s.phase as usize]),
                 }
             })
             .collect();

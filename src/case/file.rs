@@ -111,6 +111,8 @@ pub struct PhaseFile {
     pub dyn_visc: Option<Spanned<ViscosityFile>>,
     #[serde(default)]
     pub motion: Option<Spanned<MotionFile>>,
+    #[serde(default)]
+    pub robin: Option<Spanned<bool>>,
 }
 
 /// `motion = { translation = { velocity = [..] } }`,

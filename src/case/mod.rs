@@ -202,6 +202,9 @@ pub struct Phase {
     pub dyn_visc: Viscosity,
     /// Rigid motion of a MOVINGWALL phase (`None`: at rest).
     pub motion: Option<Motion>,
+    /// An evolving wall that exchanges `G_ext (T_ext - T_surface)` with the outside through
+    /// its outer surface (a Robin interface, set from outside: FMI inputs `P.T_ext`, `P.G_ext`).
+    pub robin: bool,
 }
 
 /// Rigid motion of a MOVINGWALL phase. The region geometry is the body's reference pose;

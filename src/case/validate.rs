@@ -637,7 +637,25 @@ pub(super) fn validate(
                 "needs simulation.fluid_dynamics = true (walls move with the fluid solver)",
             ));
         }
+        let robin =
+            match &p.robin {
+                Some(flag) if *flag.get_ref() && !(p.kind.is_wall() && evolve_temp) => {
+                    return Err(r.at(
+                        span(flag),
+                        key("robin"),
+                        format!(
+                        "is set on {} phase {name:?}: a Robin interface belongs to a wall with \
+                         evolve_temp = true (its outer surface exchanges G_ext (T_ext - \
+                         T_surface) with the outside)",
+                        if p.kind.is_wall() { "a fixed-temperature" } else { "FLUID" }
+                    ),
+                    ))
+                }
+                Some(flag) => *flag.get_ref(),
+                None => false,
+            };
         phases.push(Phase {
+            robin,
             motion,
             dyn_visc,
             name: name.clone(),

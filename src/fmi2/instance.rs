@@ -160,6 +160,12 @@ pub struct FmuState {
     pub solver: Option<Snapshot>,
 }
 
+/// Cumulative energies at the start of a communication step, for step-averaged flows.
+struct Energies {
+    walls: Vec<f64>,
+    external: Vec<f64>,
+}
+
 pub struct Instance {
     pub name: String,
     pub guid: String,
@@ -273,7 +279,8 @@ impl Instance {
         self.materials = Material::of_case(&self.base_case);
         for v in &self.variables {
             self.inputs[v.vr as usize] = match (v.causality, v.role) {
-                (Causality::Input, Role::WallHeatIn(_)) => 0.0,
+                (Causality::Input, Role::WallHeatIn(_) | Role::WallGExt(_)) => 0.0,
+                (Causality::Input, Role::WallTExt(p)) => self.base_case.phases[p].temp_0,
                 _ => f64::NAN, // wall temperatures follow temp_0 until set
             };
         }
@@ -373,7 +380,7 @@ impl Instance {
             .filter(|v| v.causality == Causality::Input)
         {
             let name = &self.base_case.phases[match v.role {
-                Role::WallT(p) | Role::WallHeatIn(p) => p,
+                Role::WallT(p) | Role::WallHeatIn(p) | Role::WallTExt(p) | Role::WallGExt(p) => p,
                 _ => unreachable!("only walls have inputs"),
             }]
             .name;
@@ -382,6 +389,10 @@ impl Instance {
                     solver.set_wall_temperature(name, self.wall_temperature_input(v.vr as usize, p))
                 }
                 Role::WallHeatIn(_) => solver.set_heat_source(name, self.inputs[v.vr as usize]),
+                Role::WallTExt(p) => {
+                    let (t, g) = self.external_inputs(p);
+                    solver.set_external(name, t, g)
+                }
                 _ => Ok(()),
             };
             r.map_err(|e| CallError::failed(e.to_string()))?;
@@ -389,11 +400,23 @@ impl Instance {
         Ok(())
     }
 
-    /// Recomputes every output from the solver. `step`: wall energies before the last
-    /// communication step and its length, for step-averaged heat flows. An output that is not
+    /// The Robin inputs (T_ext, G_ext) of wall phase `p`.
+    fn external_inputs(&self, p: usize) -> (f64, f64) {
+        let of = |role: Role| {
+            self.variables
+                .iter()
+                .find(|v| v.role == role)
+                .map(|v| self.inputs[v.vr as usize])
+                .expect("a Robin wall has both inputs")
+        };
+        (of(Role::WallTExt(p)), of(Role::WallGExt(p)))
+    }
+
+    /// Recomputes every output from the solver. `step`: wall and external energies before the
+    /// last communication step and its length, for step-averaged heat flows. An output that is not
     /// a finite number fails the call (naming it) and leaves the previous outputs in place:
     /// no importer ever reads inf or NaN from this FMU.
-    fn refresh_outputs(&mut self, step: Option<(&[f64], f64)>) -> CallResult {
+    fn refresh_outputs(&mut self, step: Option<(&Energies, f64)>) -> CallResult {
         let Some(solver) = &self.solver else {
             return Ok(());
         };
@@ -415,7 +438,15 @@ impl Instance {
         for v in &self.variables {
             let value = match v.role {
                 Role::WallT(p) if v.causality == Causality::Output => m.walls[wall_index(p)].t_mean,
-                Role::WallT(_) | Role::WallHeatIn(_) | Role::Param(..) => continue,
+                Role::WallT(_)
+                | Role::WallHeatIn(_)
+                | Role::WallTExt(_)
+                | Role::WallGExt(_)
+                | Role::Param(..) => continue,
+                Role::WallQExt(p) => match step {
+                    Some((before, h)) => (solver.external_energies()[p] - before.external[p]) / h,
+                    None => solver.external_heat_flow(p),
+                },
                 Role::WallHeatFlow(p) => self.heat_flow(&m, wall_index(p), step),
                 Role::WallEnergy(p) => m.walls[wall_index(p)].energy,
                 Role::WallHeatFlux(p) => {
@@ -462,11 +493,11 @@ impl Instance {
         Ok(())
     }
 
-    fn heat_flow(&self, m: &crate::Monitors, wall: usize, step: Option<(&[f64], f64)>) -> f64 {
+    fn heat_flow(&self, m: &crate::Monitors, wall: usize, step: Option<(&Energies, f64)>) -> f64 {
         match step {
             // Energy that left the wall during the step over its length: the system side
             // integrating Q * h gets exactly the energy the particles exchanged.
-            Some((before, h)) => (m.walls[wall].energy - before[wall]) / h,
+            Some((before, h)) => (m.walls[wall].energy - before.walls[wall]) / h,
             None => m.walls[wall].heat_flow,
         }
     }
@@ -574,14 +605,19 @@ impl Instance {
                         Property::HeatCond => m.heat_cond = x,
                     }
                 }
-                Role::WallT(p) | Role::WallHeatIn(p) => {
+                Role::WallT(p) | Role::WallHeatIn(p) | Role::WallTExt(p) | Role::WallGExt(p) => {
                     self.inputs[*vr as usize] = x;
+                    let (t, g) = if v.role.is_external() {
+                        self.external_inputs(p)
+                    } else {
+                        (x, x)
+                    };
                     if let Some(solver) = &mut self.solver {
                         let name = &self.base_case.phases[p].name;
-                        let r = if matches!(v.role, Role::WallT(_)) {
-                            solver.set_wall_temperature(name, x)
-                        } else {
-                            solver.set_heat_source(name, x)
+                        let r = match v.role {
+                            Role::WallT(_) => solver.set_wall_temperature(name, x),
+                            Role::WallHeatIn(_) => solver.set_heat_source(name, x),
+                            _ => solver.set_external(name, t, g),
                         };
                         r.map_err(|e| CallError::failed(e.to_string()))?;
                     }
@@ -626,7 +662,10 @@ impl Instance {
             }
         }
         let solver = self.solver()?;
-        let before = solver.wall_energies().to_vec();
+        let before = Energies {
+            walls: solver.wall_energies().to_vec(),
+            external: solver.external_energies().to_vec(),
+        };
         // By the step itself, not to t + h: the substeps are the same from any start time.
         let substeps = solver.advance_by(h).map_err(|e| {
             if e.changed_nothing() {

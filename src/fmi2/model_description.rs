@@ -27,7 +27,7 @@ pub fn guid(case_text: &str) -> String {
 }
 
 /// Unit definitions: name and SI base-unit exponents (kg, m, s, K).
-const UNITS: [(&str, [i32; 4]); 7] = [
+const UNITS: [(&str, [i32; 4]); 8] = [
     ("K", [0, 0, 0, 1]),
     ("W", [1, 2, -3, 0]),
     ("J", [1, 2, -2, 0]),
@@ -35,6 +35,7 @@ const UNITS: [(&str, [i32; 4]); 7] = [
     ("W/(m2.K)", [1, 0, -3, -1]),
     ("J/(kg.K)", [0, 2, -2, -1]),
     ("W/(m.K)", [1, 1, -3, -1]),
+    ("W/K", [1, 2, -3, -1]),
 ];
 
 /// Log categories the FMU knows; `fmi2SetDebugLogging` switches them.

@@ -44,6 +44,10 @@ pub enum Role {
     WallHtc(usize),
     WallTRef(usize),
     WallHeatIn(usize),
+    /// Robin interface: outside temperature and conductance (inputs), heat taken in (output).
+    WallTExt(usize),
+    WallGExt(usize),
+    WallQExt(usize),
     FluidTMean(usize),
     FluidTMin(usize),
     FluidTMax(usize),
@@ -52,12 +56,18 @@ pub enum Role {
 }
 
 impl Role {
+    /// Whether this is an input of a Robin interface.
+    pub fn is_external(self) -> bool {
+        matches!(self, Role::WallTExt(_) | Role::WallGExt(_))
+    }
+
     /// The values a settable variable (input or parameter) accepts: the case file's ranges
     /// (`crate::limits`), so a value the case file would refuse is refused through FMI too.
     pub fn accepted(self) -> crate::limits::Range {
         use crate::limits;
         match self {
             Role::WallHeatIn(_) => limits::HEAT_SOURCE,
+            Role::WallGExt(_) => limits::CONDUCTANCE,
             Role::Param(_, Property::HeatCap) => limits::HEAT_CAP,
             Role::Param(_, Property::HeatCond) => limits::HEAT_COND,
             _ => limits::TEMPERATURE,
@@ -178,6 +188,32 @@ pub fn variables(case: &Case) -> Vec<Variable> {
                     "W",
                     Some(0.0),
                     Role::WallHeatIn(pi),
+                );
+            }
+            if p.robin {
+                add(
+                    format!("{n}.T_ext"),
+                    format!("Outside temperature of the Robin interface of wall {n}"),
+                    Input,
+                    "K",
+                    Some(p.temp_0),
+                    Role::WallTExt(pi),
+                );
+                add(
+                    format!("{n}.G_ext"),
+                    format!("Conductance of the Robin interface of wall {n} to the outside (0: adiabatic)"),
+                    Input,
+                    "W/K",
+                    Some(0.0),
+                    Role::WallGExt(pi),
+                );
+                add(
+                    format!("{n}.Q_ext"),
+                    format!("Heat into wall {n} from the outside through its Robin interface, G_ext (T_ext - T_surface), averaged over the last communication step"),
+                    Output,
+                    "W",
+                    None,
+                    Role::WallQExt(pi),
                 );
             }
         } else if p.kind == PhaseKind::Fluid {
