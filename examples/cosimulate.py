@@ -10,70 +10,14 @@ the energy moved in the step over its length, the mass receives exactly what the
 gave, and the budget closes to round-off.
 """
 import argparse
-import shutil
-import tempfile
 
-from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave
-
-
-def load(path, name):
-    md = read_model_description(path)
-    d = tempfile.mkdtemp(prefix=f"{name}-")
-    extract(path, unzipdir=d)
-    fmu = FMU2Slave(
-        guid=md.guid,
-        unzipDirectory=d,
-        modelIdentifier=md.coSimulation.modelIdentifier,
-        instanceName=name,
-    )
-    fmu.instantiate()
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    return fmu, vr, d
+from coupling import explicit
 
 
 def cosimulate(sph_path, mass_path, t_end=1800.0, h=2.0, q_in=6.0):
-    sph, s, sdir = load(sph_path, "sph")
-    mass, m, mdir = load(mass_path, "mass")
-    for f in (sph, mass):
-        f.setupExperiment(startTime=0.0)
-        f.enterInitializationMode()
-        f.exitInitializationMode()
-    sph.setReal([s["winding.Q_in"]], [q_in])
-    c = mass.getReal([m["C"]])[0]
-    t_mass0 = mass.getReal([m["T"]])[0]
-    stored0 = sph.getReal([s["stored_energy"]])[0]
-    rows = []
-    t = 0.0
-    n = round(t_end / h)
-    for k in range(n):
-        t_mass = mass.getReal([m["T"]])[0]
-        sph.setReal([s["housing.T"]], [t_mass])
-        sph.doStep(currentCommunicationPoint=t, communicationStepSize=h)
-        q_h, t_w, t_oil, htc = sph.getReal(
-            [s["housing.Q"], s["winding.T"], s["oil.T_mean"], s["housing.htc"]]
-        )
-        mass.setReal([m["Q"]], [-q_h])
-        mass.doStep(currentCommunicationPoint=t, communicationStepSize=h)
-        t = (k + 1) * h
-        rows.append((t, t_w, t_oil, mass.getReal([m["T"]])[0], -q_h, htc))
-    stored = sph.getReal([s["stored_energy"]])[0] - stored0
-    in_mass = c * (mass.getReal([m["T"]])[0] - t_mass0)
-    lost = mass.getReal([m["E_loss"]])[0]
-    generated = q_in * t
-    budget = {
-        "generated": generated,
-        "stored_sph": stored,
-        "stored_mass": in_mass,
-        "lost_ambient": lost,
-        "relative_error": abs(generated - stored - in_mass - lost) / generated,
-    }
-    for f in (sph, mass):
-        f.terminate()
-        f.freeInstance()
-    shutil.rmtree(sdir, ignore_errors=True)
-    shutil.rmtree(mdir, ignore_errors=True)
-    return rows, budget
+    """The explicit (Dirichlet-Neumann) master of examples/coupling.py: rows and budget."""
+    r = explicit(sph_path, mass_path, h=h, t_end=t_end, q_in=q_in)
+    return r.rows, r.budget
 
 
 def main():

@@ -3,8 +3,10 @@ jacket) with a conductance to ambient, as an FMU built by pythonfmu:
 
     pythonfmu build -f examples/thermal_mass.py -d target/fmu
 
-Energy: C dT/dt = Q - G (T - T_amb), integrated explicitly over each communication step, so
-the heat it receives over a step is exactly Q * h.
+Energy: C dT/dt = Q - G (T - T_amb) over each communication step, the received heat flow Q
+held (so the heat it receives over a step is exactly Q * h) and the loss to ambient taken at
+the step's end (backward Euler: stable and smooth at any step, where an explicit loss rings
+once h G / C passes 1 and diverges past 2).
 """
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
 
@@ -30,7 +32,7 @@ class ThermalMass(Fmi2Slave):
         self.register_variable(Real("Q", causality=Fmi2Causality.input))
 
     def do_step(self, current_time, step_size):
-        loss = self.G * (self.T - self.T_amb)
-        self.T += step_size * (self.Q - loss) / self.C
-        self.E_loss += step_size * loss
+        a = step_size * self.G / self.C
+        self.T = (self.T + step_size * self.Q / self.C + a * self.T_amb) / (1.0 + a)
+        self.E_loss += step_size * self.G * (self.T - self.T_amb)
         return True

@@ -7,7 +7,7 @@ cd "$(dirname "$0")/.."
 cargo build --release --quiet
 mkdir -p output
 ./target/release/sph-thermal fmu examples/emotor_cooling.toml -o output/emotor_cooling.fmu
-.venv/bin/pythonfmu build -f examples/thermal_mass.py -d output >/dev/null
+.venv/bin/pythonfmu build -f examples/thermal_mass.py -d output --handle-state >/dev/null
 .venv/bin/python -m fmpy.cli validate output/emotor_cooling.fmu
 .venv/bin/python examples/cosimulate.py output/emotor_cooling.fmu output/ThermalMass.fmu \
     --plot output/cosimulation.png

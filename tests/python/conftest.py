@@ -35,6 +35,11 @@ def fmu_path() -> pathlib.Path:
 
 
 @pytest.fixture(scope="session")
+def robin_fmu_path() -> pathlib.Path:
+    return build_fmu(ROOT / "examples" / "emotor_robin.toml", OUT / "emotor_robin.fmu")
+
+
+@pytest.fixture(scope="session")
 def model(fmu_path):
     return read_model_description(str(fmu_path))
 
@@ -55,7 +60,8 @@ def vrs(model):
 def mass_fmu_path(fmu_path) -> pathlib.Path:
     OUT.mkdir(parents=True, exist_ok=True)
     subprocess.run(
-        [str(pathlib.Path(sys.executable).parent / "pythonfmu"), "build", "-f", str(ROOT / "examples" / "thermal_mass.py"), "-d", str(OUT)],
+        # --handle-state: the implicit master rolls the jacket back with the SPH FMU.
+        [str(pathlib.Path(sys.executable).parent / "pythonfmu"), "build", "-f", str(ROOT / "examples" / "thermal_mass.py"), "-d", str(OUT), "--handle-state"],
         check=True,
         capture_output=True,
     )

@@ -1,0 +1,63 @@
+"""Coupling that stays stable: the explicit master diverges on a light jacket with a long step
+(asserted, so the demonstration stays honest); the Robin and implicit masters stay bounded,
+within 0.5 K of the same model coupled at a 1 s step once past the start-up transient (five
+steps) and within 1.5 K during it, and every coupled budget closes to 1e-9.
+
+The start-up bar is looser than the issue's 0.5 K: both masters are first order in h at the
+interface (backward Euler, the L-stable choice: the trapezoidal mean rings on a light
+jacket), and in the first steps the jacket changes on a time scale of one step."""
+import pathlib
+import sys
+
+import pytest
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[2] / "examples"))
+from coupling import explicit, implicit, robin  # noqa: E402
+
+T_END = 600.0
+
+
+def jacket_gap(run, reference, after=0.0):
+    """Largest |T_jacket - T_jacket reference| at the run's times after ``after`` [K]."""
+    ref = {round(r[0], 6): r[3] for r in reference.rows}
+    return max(abs(r[3] - ref[round(r[0], 6)]) for r in run.rows if r[0] > after)
+
+
+def gaps(run, reference, h):
+    return jacket_gap(run, reference), jacket_gap(run, reference, after=5 * h)
+
+
+# (40 J/K, 300 s) diverged under the explicit master while the jacket's own loss to ambient
+# was explicit too (h G / C = 1.5); with that loss implicit it no longer does, so only the
+# light jacket is the demonstration here.
+@pytest.mark.parametrize("C,h", [(4.0, 20.0)])
+def test_explicit_diverges_where_robin_and_implicit_hold(fmu_path, robin_fmu_path, mass_fmu_path, C, h):
+    t_end = T_END
+    sph, mass = str(fmu_path), str(mass_fmu_path)
+    ex = explicit(sph, mass, C=C, h=h, t_end=t_end)
+    print(f"C = {C} J/K, h = {h} s: explicit {ex.diverged or 'did not diverge'}")
+    assert ex.diverged, "the explicit master was expected to blow up here"
+
+    fine = explicit(sph, mass, C=C, h=1.0, t_end=t_end)
+    assert not fine.diverged
+    imp = implicit(sph, mass, C=C, h=h, t_end=t_end)
+    (gap, settled) = gaps(imp, fine, h)
+    its = imp.iterations
+    print(
+        f"  implicit: within {gap:.3f} K of explicit at 1 s ({settled:.3f} K after five steps); "
+        f"iterations per step mean {sum(its) / len(its):.1f}, max {max(its)}; "
+        f"budget error {imp.budget['relative_error']:.1e}"
+    )
+    assert not imp.diverged and gap < 1.5 and settled < 0.5
+    assert imp.budget["relative_error"] < 1e-9
+
+    G = C / h
+    rb = robin(str(robin_fmu_path), mass, C=C, h=h, t_end=t_end, G=G)
+    rb_fine = robin(str(robin_fmu_path), mass, C=C, h=1.0, t_end=t_end, G=G)
+    (gap, settled) = gaps(rb, rb_fine, h)
+    print(
+        f"  Robin (G = {G:.3g} W/K): within {gap:.3f} K of itself at 1 s ({settled:.3f} K "
+        f"after five steps); budget error {rb.budget['relative_error']:.1e}"
+    )
+    assert not rb.diverged and gap < 1.5 and settled < 0.5
+    assert rb.budget["relative_error"] < 1e-9
