@@ -126,14 +126,20 @@ def run(step, sph_path, mass_path, C, h, t_end, q_in):
     return out
 
 
+def exchange(p, t, h, heat):
+    """Steps the SPH FMU, gives the jacket ``-heat`` (the step-averaged heat into the
+    housing) and steps the jacket: Gauss-Seidel over one step. Returns the heat given."""
+    p.sph.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+    q = -get(p.sph, heat)
+    put(p.mass, "Q", q)
+    p.mass.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+    return q
+
+
 def explicit(sph_path, mass_path, C=400.0, h=2.0, t_end=1800.0, q_in=6.0):
     def step(p, t, h):
         put(p.sph, "housing.T", get(p.mass, "T"))
-        p.sph.doStep(currentCommunicationPoint=t, communicationStepSize=h)
-        q = -get(p.sph, "housing.Q")
-        put(p.mass, "Q", q)
-        p.mass.doStep(currentCommunicationPoint=t, communicationStepSize=h)
-        return q, 1
+        return exchange(p, t, h, "housing.Q"), 1
 
     return run(step, sph_path, mass_path, C, h, t_end, q_in)
 
@@ -146,11 +152,7 @@ def robin(sph_robin_path, mass_path, C=400.0, h=2.0, t_end=1800.0, q_in=6.0, G=N
     def step(p, t, h):
         put(p.sph, "housing.T_ext", get(p.mass, "T"))
         put(p.sph, "housing.G_ext", G)
-        p.sph.doStep(currentCommunicationPoint=t, communicationStepSize=h)
-        q = -get(p.sph, "housing.Q_ext")
-        put(p.mass, "Q", q)
-        p.mass.doStep(currentCommunicationPoint=t, communicationStepSize=h)
-        return q, 1
+        return exchange(p, t, h, "housing.Q_ext"), 1
 
     return run(step, sph_robin_path, mass_path, C, h, t_end, q_in)
 
@@ -168,10 +170,7 @@ def implicit(sph_path, mass_path, C=400.0, h=2.0, t_end=1800.0, q_in=6.0, tol=1e
         try:
             for it in range(1, max_iter + 1):
                 put(p.sph, "housing.T", x)
-                p.sph.doStep(currentCommunicationPoint=t, communicationStepSize=h)
-                q = -get(p.sph, "housing.Q")
-                put(p.mass, "Q", q)
-                p.mass.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+                q = exchange(p, t, h, "housing.Q")
                 # The temperature held over the step is the jacket's at its end (backward
                 # Euler: L-stable; the trapezoidal mean rings on a light jacket).
                 r = get(p.mass, "T") - x

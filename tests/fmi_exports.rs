@@ -9,52 +9,12 @@ use sph_thermal::fmi2::exports::*;
 use sph_thermal::fmi2::model_description::guid;
 use sph_thermal::fmi2::types::*;
 
-struct Fixture {
-    _dir: tempfile::TempDir,
-    resources: CString,
-    guid: CString,
-}
+mod common;
+use common::fmi::{callbacks, fmu_of as fixture_of, instantiate_as as instantiate, Fmu as Fixture};
 
 fn fixture() -> Fixture {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     fixture_of(&std::fs::read_to_string(root.join("examples/emotor_cooling.toml")).unwrap())
-}
-
-fn fixture_of(text: &str) -> Fixture {
-    let dir = tempfile::tempdir().unwrap();
-    let res = dir.path().join("resources");
-    std::fs::create_dir(&res).unwrap();
-    std::fs::write(res.join("case.toml"), text).unwrap();
-    Fixture {
-        resources: CString::new(format!("file://{}", res.display())).unwrap(),
-        guid: CString::new(guid(text)).unwrap(),
-        _dir: dir,
-    }
-}
-
-fn callbacks() -> fmi2CallbackFunctions {
-    fmi2CallbackFunctions {
-        logger: None,
-        allocate_memory: None,
-        free_memory: None,
-        step_finished: None,
-        component_environment: ptr::null_mut(),
-    }
-}
-
-unsafe fn instantiate(f: &Fixture, kind: fmi2Type, guid: &CString) -> fmi2Component {
-    let cb = callbacks();
-    unsafe {
-        fmi2Instantiate(
-            c"test".as_ptr(),
-            kind,
-            guid.as_ptr(),
-            f.resources.as_ptr(),
-            &cb,
-            FMI2_FALSE,
-            FMI2_FALSE,
-        )
-    }
 }
 
 use fmi2Status::*;

@@ -39,12 +39,18 @@ pub fn callbacks() -> fmi2CallbackFunctions {
 }
 
 pub unsafe fn instantiate(f: &Fmu) -> fmi2Component {
+    unsafe { instantiate_as(f, FMI2_CO_SIMULATION, &f.guid) }
+}
+
+/// `fmi2Instantiate` with the given type and GUID (which may be wrong, for the tests of
+/// refusals).
+pub unsafe fn instantiate_as(f: &Fmu, kind: fmi2Type, guid: &CString) -> fmi2Component {
     let cb = callbacks();
     unsafe {
         fmi2Instantiate(
             c"test".as_ptr(),
-            FMI2_CO_SIMULATION,
-            f.guid.as_ptr(),
+            kind,
+            guid.as_ptr(),
             f.resources.as_ptr(),
             &cb,
             FMI2_FALSE,
