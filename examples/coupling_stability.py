@@ -78,6 +78,8 @@ def main():
         fig, ax = plt.subplots(figsize=(7, 4))
         ref = refs[("explicit", C, None)]
         ax.plot([r[0] for r in ref.rows], [r[3] for r in ref.rows], "k-", lw=1, label="explicit, h = 1 s (reference)")
+        rref = refs[("Robin", C, C / h)]
+        ax.plot([r[0] for r in rref.rows], [r[3] for r in rref.rows], "C2--", lw=1, label=f"Robin (G = {C / h:g} W/K), h = 1 s")
         for name, style in [("explicit", "C3o-"), ("implicit", "C0s-"), ("Robin", "C2^-")]:
             r = kept[(name, C, h)]
             ax.plot([x[0] for x in r.rows], [x[3] for x in r.rows], style, ms=4, label=f"{name}, h = {h:g} s")

@@ -201,8 +201,12 @@ fn a_moving_case_benches_after_advancing_and_its_run_reports_list_rebuilds() {
         assert_eq!(r[3], "4", "{text}");
         let sorts: u64 = r[4].parse().unwrap();
         assert!(sorts <= 4, "{text}");
-        let rate: f64 = r[6].parse().unwrap();
-        assert!(rate > 0.0, "{text}");
+        // wall seconds per simulated second, steps per simulated second, particle-steps/s,
+        // pairs/s, and the measured resident peak per particle.
+        for k in [6, 7, 8, 9, 12] {
+            let v: f64 = r[k].parse().unwrap();
+            assert!(v > 0.0, "column {k}: {text}");
+        }
     }
     // A time before the case's start is refused with a message, not a panic.
     let out = tool()

@@ -46,6 +46,17 @@ macro_rules! say {
 
 fn reset_peak() {
     PEAK.store(CURRENT.load(Ordering::Relaxed), Ordering::Relaxed);
+    // The kernel's resident-set peak too (Linux: writing 5 to clear_refs resets VmHWM).
+    let _ = std::fs::write("/proc/self/clear_refs", "5");
+}
+
+/// Peak resident set of this process since [`reset_peak`] [bytes], where the system says
+/// (Linux `VmHWM`): memory as the machine sees it, beside the heap the allocator counts.
+fn peak_resident() -> Option<usize> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: usize = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
 }
 
 #[derive(Parser)]
@@ -374,17 +385,20 @@ fn bench(mut cases: Vec<PathBuf>, steps: Option<u64>, after: Option<f64>) -> Res
     }
     let all = std::thread::available_parallelism().map_or(1, |n| n.get());
     say!(
-        "{:<28} {:>8} {:>10} {:>6} {:>7} {:>9} {:>14} {:>14} {:>10} {:>10}",
+        "{:<28} {:>8} {:>10} {:>6} {:>7} {:>9} {:>12} {:>12} {:>14} {:>14} {:>10} {:>10} {:>10}",
         "case",
         "threads",
         "particles",
         "steps",
         "sorts",
         "loop [s]",
+        "wall/sim",
+        "steps/sim s",
         "part-steps/s",
         "pairs/s",
         "peak B/p",
-        "held B/p"
+        "held B/p",
+        "RSS B/p"
     );
     for path in &cases {
         let case = Case::load(path)?;
@@ -413,6 +427,7 @@ fn bench(mut cases: Vec<PathBuf>, steps: Option<u64>, after: Option<f64>) -> Res
                     }
                 };
                 let sorts = solver.neighbour_sorts();
+                let sim0 = solver.time();
                 let t0 = Instant::now();
                 // As a run takes them (a case with energy_every > 1 spaces out its energy
                 // steps as it would).
@@ -420,18 +435,25 @@ fn bench(mut cases: Vec<PathBuf>, steps: Option<u64>, after: Option<f64>) -> Res
                 let secs = t0.elapsed().as_secs_f64();
                 let peak = PEAK.load(Ordering::Relaxed) - base;
                 let held = CURRENT.load(Ordering::Relaxed) - base;
+                let simulated = solver.time() - sim0;
+                let rss = peak_resident().map_or("n/a".to_string(), |b| {
+                    format!("{:.0}", b as f64 / n as f64)
+                });
                 say!(
-                    "{:<28} {:>8} {:>10} {:>6} {:>7} {:>9.3} {:>14.4e} {:>14.4e} {:>10.0} {:>10.0}",
+                    "{:<28} {:>8} {:>10} {:>6} {:>7} {:>9.3} {:>12.4e} {:>12.4e} {:>14.4e} {:>14.4e} {:>10.0} {:>10.0} {:>10}",
                     name,
                     threads,
                     n,
                     steps,
                     solver.neighbour_sorts() - sorts,
                     secs,
+                    secs / simulated,
+                    steps as f64 / simulated,
                     (n as f64 * steps as f64) / secs,
                     (pairs as f64 * steps as f64) / secs,
                     peak as f64 / n as f64,
-                    held as f64 / n as f64
+                    held as f64 / n as f64,
+                    rss
                 );
                 drop(solver);
                 Ok(())
