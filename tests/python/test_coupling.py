@@ -61,3 +61,18 @@ def test_explicit_diverges_where_robin_and_implicit_hold(fmu_path, robin_fmu_pat
     )
     assert not rb.diverged and gap < 1.5 and settled < 0.5
     assert rb.budget["relative_error"] < 1e-9
+
+
+def test_the_robin_fmu_validates_and_declares_its_interface(robin_fmu_path):
+    from fmpy import read_model_description
+    from fmpy.validation import validate_fmu
+
+    assert validate_fmu(str(robin_fmu_path)) == []
+    md = read_model_description(str(robin_fmu_path))
+    v = {x.name: x for x in md.modelVariables}
+    assert v["housing.T_ext"].causality == "input" and v["housing.T_ext"].unit == "K"
+    assert v["housing.G_ext"].causality == "input" and v["housing.G_ext"].unit == "W/K"
+    assert float(v["housing.G_ext"].min) == 0.0 and float(v["housing.G_ext"].max) == 1e9
+    assert v["housing.Q_ext"].causality == "output"
+    # The housing evolves, so its temperature is an output, not an input.
+    assert v["housing.T"].causality == "output"
