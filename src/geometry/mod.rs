@@ -110,13 +110,15 @@ impl Estimate {
     }
 }
 
-/// Lattice points of `count` within `[lo, hi]` along each axis, clipped to the domain.
+/// Lattice points within `[lo, hi]` (clipped to the domain), about: exact for a box on the
+/// lattice, within a layer otherwise.
 fn lattice_points(lo: [f64; 3], hi: [f64; 3], case: &Case) -> f64 {
     let (dom, dx) = (&case.domain, case.simulation.dx);
     (0..case.simulation.dimension)
         .map(|a| {
             let len = hi[a].min(dom.hi[a]) - lo[a].max(dom.lo[a]);
-            (len / dx + 1.0).max(0.0)
+            // Points at lo + (i + 1/2) dx: exactly len / dx for a box on the lattice.
+            (len / dx - 1e-9).ceil().max(0.0)
         })
         .product()
 }
@@ -163,7 +165,10 @@ fn shape_points(shape: &Shape, shell: Option<u32>, case: &Case) -> f64 {
 pub fn estimate(case: &Case) -> Result<Estimate, CaseError> {
     let sim = &case.simulation;
     let dim = sim.dimension;
-    let (mut particles, mut visits) = (0.0, 0.0);
+    let (mut particles, mut visits, mut rows) = (0.0, 0.0, 0.0);
+    // Regions overlap (a fluid box inside its wall's shell): the lattice points of all of
+    // them together are at most those of the box around them all.
+    let (mut all_lo, mut all_hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
     for (ri, region) in case.regions.iter().enumerate() {
         match &region.shape {
             Shape::Csv { path } => {
@@ -173,18 +178,26 @@ pub fn estimate(case: &Case) -> Result<Estimate, CaseError> {
                         format!("{}: {e}", path.display()),
                     )
                 })?;
-                let rows = text.iter().filter(|&&b| b == b'\n').count() as f64;
-                particles += rows;
-                visits += rows;
+                let n = text.iter().filter(|&&b| b == b'\n').count() as f64;
+                rows += n;
+                visits += n;
             }
             shape => {
                 let (lo, hi) = bounds(shape, dim).expect("lattice shapes have bounds");
                 let boxed = lattice_points(lo, hi, case);
                 particles += shape_points(shape, region.shell, case).min(boxed);
                 visits += boxed;
+                for a in 0..3 {
+                    all_lo[a] = all_lo[a].min(lo[a]);
+                    all_hi[a] = all_hi[a].max(hi[a]);
+                }
             }
         }
     }
+    if all_lo[0].is_finite() {
+        particles = particles.min(lattice_points(all_lo, all_hi, case));
+    }
+    particles += rows;
     // Lattice neighbours within the support 2h (the continuum count; a lattice has a few
     // fewer: 98 against 113 in 3D at h = 1.5 dx).
     let reach = 2.0 * sim.h_factor;
