@@ -150,6 +150,9 @@ pub struct Solver {
     /// `energy_every > 1` defer it within [`Self::advance_to`]; zero between public calls).
     energy_lag: f64,
     energy_pending: u32,
+    /// With `energy_every = "auto"`: how far the fastest fluid particle has moved since the
+    /// energy equation last advanced (the sum of max |v| dt over the fluid steps) [m].
+    energy_travel: f64,
     /// Steps the energy equation has taken (a work counter, as [`Self::neighbour_sorts`]).
     energy_steps: u64,
     /// Particle shifting directions (scratch, reused every step).
@@ -361,6 +364,7 @@ impl Solver {
             robin_weight: Vec::new(),
             energy_lag: 0.0,
             energy_pending: 0,
+            energy_travel: 0.0,
             energy_steps: 0,
             case,
         };
@@ -779,7 +783,22 @@ impl Solver {
         if self.case.simulation.energy_transport {
             self.energy_lag += dt;
             self.energy_pending += 1;
-            if !defer || self.energy_pending >= self.energy_every() {
+            let travelled = match &self.fluid {
+                Some(f)
+                    if defer
+                        && self
+                            .case
+                            .simulation
+                            .fluid
+                            .as_ref()
+                            .is_some_and(|p| p.energy_auto) =>
+                {
+                    self.energy_travel += f.max_speed(&self.parts) * dt;
+                    self.energy_travel >= crate::case::AUTO_ENERGY_TRAVEL * self.case.simulation.dx
+                }
+                _ => false,
+            };
+            if !defer || travelled || self.energy_pending >= self.energy_every() {
                 self.advance_energy();
             }
         }
@@ -798,7 +817,7 @@ impl Solver {
     /// one explicit (forward Euler) step, and the walls' energy from the same pair terms.
     fn advance_energy(&mut self) {
         let dt = self.energy_lag;
-        (self.energy_lag, self.energy_pending) = (0.0, 0);
+        (self.energy_lag, self.energy_pending, self.energy_travel) = (0.0, 0, 0.0);
         self.energy_steps += 1;
         self.conduction_sweep(dt);
         self.robin_exchange(dt);
@@ -1345,7 +1364,7 @@ impl Solver {
         self.steps = s.steps;
         // Snapshots are taken with the energy equation up to date; a run that failed half
         // way may have left some of its time pending.
-        (self.energy_lag, self.energy_pending) = (0.0, 0);
+        (self.energy_lag, self.energy_pending, self.energy_travel) = (0.0, 0, 0.0);
         self.parts.temp.copy_from_slice(&s.temp);
         self.wall_energy.copy_from_slice(&s.wall_energy);
         for (p, [t, g, e]) in s.external.iter().enumerate() {

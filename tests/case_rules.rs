@@ -275,12 +275,14 @@ fn fluid_dynamics_keys_are_checked() {
         "phase[0].dyn_visc",
     );
     assert!(msg.contains("one of them"), "{msg}");
-    // energy_every: an integer 1 ..= 1000, only with fluid dynamics and an energy equation.
+    // energy_every: an integer 1 ..= 1000 or "auto", only with fluid dynamics and an energy
+    // equation.
     let fluid = "energy_transport = true\nfluid_dynamics = true\nref_velocity = 0.1";
     for (bad, says) in [
         ("0", "outside 1 ..= 1000"),
         ("1001", "outside"),
-        ("2.5", "expected i64"),
+        ("2.5", "2.5 is not a whole number of fluid steps"),
+        ("\"often\"", "\"often\" is not allowed"),
     ] {
         let msg = error_naming(
             &edit(

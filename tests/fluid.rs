@@ -325,6 +325,51 @@ fn spacing_out_the_energy_equation_keeps_the_budget_and_the_heat_flow() {
 }
 
 #[test]
+fn automatic_energy_spacing_follows_the_displacement_and_keeps_the_heat_flow() {
+    // The moving channel with energy_every = "auto": the energy equation waits until the
+    // fastest particle has moved 0.1 dx. Its walls' energy and end heat flow agree with every
+    // fluid step to well within 1 %, and the budget closes to round-off.
+    let run = |every: &str| {
+        let mut s = solver(&moving_channel(&format!("energy_every = {every}")));
+        let stored0 = s.monitors().stored_energy;
+        let mut steps = 0;
+        for k in 1..=10 {
+            steps += s.advance_to(0.02 * k as f64).unwrap();
+        }
+        (s, steps, stored0)
+    };
+    let (one, steps1, stored0) = run("1");
+    let (auto, steps_auto, _) = run("\"auto\"");
+    assert_eq!(steps1, steps_auto);
+    assert!(auto.energy_steps() < steps_auto, "auto spaced nothing out");
+    let (m1, ma) = (one.monitors(), auto.monitors());
+    let walls =
+        |m: &sph_thermal::Monitors| m.wall("hot").unwrap().energy + m.wall("cold").unwrap().energy;
+    let gained = ma.stored_energy - stored0;
+    assert!((gained - walls(&ma)).abs() < 1e-9 * walls(&ma).abs());
+    let hot = |m: &sph_thermal::Monitors| m.wall("hot").unwrap().energy;
+    let q = |m: &sph_thermal::Monitors| m.wall("hot").unwrap().heat_flow;
+    let (de, dq) = (hot(&ma) / hot(&m1) - 1.0, q(&ma) / q(&m1) - 1.0);
+    println!(
+        "energy every 1 / auto: {steps1} fluid steps, {} / {} energy steps; hot wall energy \
+         {:+.4} %, end heat flow {:+.4} %",
+        one.energy_steps(),
+        auto.energy_steps(),
+        100.0 * de,
+        100.0 * dq
+    );
+    assert!(de.abs() < 0.01 && dq.abs() < 0.01, "{de} {dq}");
+    // Rollback goes on bit for bit.
+    let mut s = auto;
+    let snap = s.snapshot();
+    s.advance_to(0.25).unwrap();
+    let first = bits(&s);
+    s.restore(&snap).unwrap();
+    s.advance_to(0.25).unwrap();
+    assert_eq!(first, bits(&s));
+}
+
+#[test]
 fn a_failed_run_rolled_back_goes_on_as_if_it_had_not_failed() {
     // The collapsing dam break with its energy equation spaced out: the failure falls between
     // energy steps. Rolled back to a snapshot, it must go on exactly as a run that never failed.

@@ -254,11 +254,20 @@ fn check(path: &Path, iterations: usize) -> Result<()> {
         );
         if sim.energy_transport {
             let every = sim.fluid.as_ref().map_or(1, |f| f.energy_every);
+            let auto = sim.fluid.as_ref().is_some_and(|f| f.energy_auto);
             let room = info.dt / dt;
+            let spacing = if auto {
+                format!(
+                    "once the fastest fluid particle has moved {} dx (energy_every = \"auto\")",
+                    sph_thermal::case::AUTO_ENERGY_TRAVEL
+                )
+            } else {
+                format!("every {every} fluid step(s)")
+            };
             say!(
-                "  energy equation every {every} fluid step(s); its own bound is {room:.0} first steps long{}",
+                "  energy equation {spacing}; its own bound is {room:.0} first steps long{}",
                 if every == 1 && room >= 20.0 {
-                    " (energy_every = 10 would save most of its cost)"
+                    " (energy_every = 10 or \"auto\" would save most of its cost)"
                 } else {
                     ""
                 }

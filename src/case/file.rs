@@ -70,7 +70,17 @@ pub struct SimulationFile {
     #[serde(default)]
     pub negative_pressure: Option<Spanned<bool>>,
     #[serde(default)]
-    pub energy_every: Option<Spanned<i64>>,
+    pub energy_every: Option<Spanned<EnergyEveryFile>>,
+}
+
+/// `energy_every = 10` or `energy_every = "auto"`.
+#[derive(Debug, Deserialize)]
+#[serde(untagged)]
+pub enum EnergyEveryFile {
+    Steps(i64),
+    Word(String),
+    /// Any other number, refused with a message that says so.
+    Other(f64),
 }
 
 #[derive(Debug, Deserialize)]

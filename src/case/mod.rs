@@ -138,7 +138,16 @@ pub struct FluidParams {
     /// bound is far longer than the acoustic step; a run lands every communication or output
     /// time with both up to date.
     pub energy_every: u32,
+    /// `energy_every = "auto"`: the energy equation advances once the fastest fluid particle
+    /// has moved [`AUTO_ENERGY_TRAVEL`] spacings since its last step (at most every
+    /// `energy_every` = 1000 fluid steps, and within the energy equation's own bound).
+    pub energy_auto: bool,
 }
+
+/// How far (in spacings) the fastest fluid particle may move between two steps of the energy
+/// equation with `energy_every = "auto"`: the pair terms of the exchange are evaluated on
+/// positions that lag by at most this much.
+pub const AUTO_ENERGY_TRAVEL: f64 = 0.1;
 
 impl Simulation {
     pub fn h(&self) -> f64 {

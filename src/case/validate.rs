@@ -414,10 +414,32 @@ pub(super) fn validate(
                 0.0,
             )?,
             negative_pressure: s.negative_pressure.as_ref().is_none_or(|b| *b.get_ref()),
+            energy_auto: matches!(
+                s.energy_every.as_ref().map(|e| e.get_ref()),
+                Some(super::file::EnergyEveryFile::Word(w)) if w == "auto"
+            ),
             energy_every: match &s.energy_every {
                 None => 1,
                 Some(n) => {
-                    let v = *n.get_ref();
+                    use super::file::EnergyEveryFile;
+                    let v = match n.get_ref() {
+                        EnergyEveryFile::Steps(v) => *v,
+                        EnergyEveryFile::Word(w) if w == "auto" => 1000,
+                        EnergyEveryFile::Other(x) => {
+                            return Err(r.at(
+                                span(n),
+                                "simulation.energy_every",
+                                format!("{} is not a whole number of fluid steps: expected 1 ..= 1000, or \"auto\"", Num(*x)),
+                            ))
+                        }
+                        EnergyEveryFile::Word(w) => {
+                            return Err(r.at(
+                                span(n),
+                                "simulation.energy_every",
+                                format!("{} is not allowed: expected a number of fluid steps 1 ..= 1000, or \"auto\"", quoted_start(w, 20)),
+                            ))
+                        }
+                    };
                     if !(1..=1000).contains(&v) {
                         return Err(r.at(
                             span(n),

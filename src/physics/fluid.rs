@@ -205,6 +205,19 @@ impl Fluid {
     }
 
     /// Largest stable step from the acoustic, viscous and body-force bounds (physics.md §4).
+    /// The largest fluid speed [m/s].
+    pub fn max_speed(&self, parts: &Particles) -> f64 {
+        (0..parts.len())
+            .into_par_iter()
+            .filter(|&i| self.is_fluid(parts.phase[i]))
+            .map(|i| {
+                let v = parts.velocity(i);
+                dot(v, v)
+            })
+            .reduce(|| 0.0, f64::max)
+            .sqrt()
+    }
+
     pub fn time_step(&self, parts: &Particles, rates: &FluidRates) -> f64 {
         let n = parts.len();
         // Largest speed, acceleration and kinematic viscosity mu(T) / rho_0.
