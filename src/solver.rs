@@ -164,6 +164,8 @@ pub struct Solver {
     external_energy: Vec<f64>,
     /// Each particle's share of its phase's outer surface, by particle id (0 elsewhere).
     robin_weight: Vec<f64>,
+    /// Area of each Robin phase's outer surface [m^2; 2D: per metre] (0 for other phases).
+    outer_area: Vec<f64>,
     /// Heat into each phase from the others in the last step [W] (scratch).
     phase_cross: Vec<f64>,
 }
@@ -237,10 +239,7 @@ impl Solver {
         let s = Self::with_particles(case, parts);
         s.check_time_step()?;
         for (pi, p) in s.case.phases.iter().enumerate().filter(|(_, p)| p.robin) {
-            let on_surface = (0..s.parts.len()).any(|i| {
-                s.parts.phase[i] as usize == pi && s.robin_weight[s.parts.id[i] as usize] > 0.0
-            });
-            if !on_surface {
+            if s.outer_area[pi] == 0.0 {
                 return Err(s.case.invalid(
                     &format!("phase[{pi}]"),
                     format!(
@@ -362,6 +361,7 @@ impl Solver {
             robin_g: Vec::new(),
             external_energy: Vec::new(),
             robin_weight: Vec::new(),
+            outer_area: Vec::new(),
             energy_lag: 0.0,
             energy_pending: 0,
             energy_travel: 0.0,
@@ -579,13 +579,16 @@ impl Solver {
         self.robin_g = vec![0.0; phases.len()];
         self.external_energy = vec![0.0; phases.len()];
         self.robin_weight = vec![0.0; self.parts.len()];
+        self.outer_area = vec![0.0; phases.len()];
         for (pi, _) in phases.iter().enumerate().filter(|(_, p)| p.robin) {
             let surface =
                 crate::monitors::outer_surface(&self.parts, &self.cells, &self.kernel, pi as u16);
-            let area: f64 = surface.iter().map(|w| w.1).sum();
+            let sum: f64 = surface.iter().map(|w| w.1).sum();
             for (id, w) in surface {
-                self.robin_weight[id as usize] = w / area;
+                self.robin_weight[id as usize] = w / sum;
             }
+            // The body holds the inner half of the colour gradient's band.
+            self.outer_area[pi] = 2.0 * sum;
         }
         self.temp_next = self.parts.temp.clone();
         let parts = &self.parts;
@@ -783,28 +786,29 @@ impl Solver {
         if self.case.simulation.energy_transport {
             self.energy_lag += dt;
             self.energy_pending += 1;
-            let travelled = match &self.fluid {
-                Some(f)
-                    if defer
-                        && self
-                            .case
-                            .simulation
-                            .fluid
-                            .as_ref()
-                            .is_some_and(|p| p.energy_auto) =>
-                {
-                    self.energy_travel += f.max_speed(&self.parts) * dt;
-                    self.energy_travel >= crate::case::AUTO_ENERGY_TRAVEL * self.case.simulation.dx
-                }
-                _ => false,
-            };
+            let mut travelled = false;
+            if let (true, Some(f)) = (defer && self.energy_auto(), &self.fluid) {
+                self.energy_travel += f.max_speed(&self.parts) * dt;
+                travelled =
+                    self.energy_travel >= crate::case::AUTO_ENERGY_TRAVEL * self.case.simulation.dx;
+            }
             if !defer || travelled || self.energy_pending >= self.energy_every() {
                 self.advance_energy();
             }
         }
     }
 
-    /// Fluid steps per energy step (1 for cases at rest).
+    /// Whether the energy equation is spaced by the particles' travel (`energy_every =
+    /// "auto"`).
+    fn energy_auto(&self) -> bool {
+        self.case
+            .simulation
+            .fluid
+            .as_ref()
+            .is_some_and(|f| f.energy_auto)
+    }
+
+    /// Fluid steps per energy step (1 for cases at rest; the cap with `"auto"`).
     fn energy_every(&self) -> u32 {
         self.case
             .simulation
@@ -904,13 +908,10 @@ impl Solver {
         &self.external_energy
     }
 
-    /// Area of each phase's outer surface (its Robin interface) [m^2; 2D: per metre].
+    /// Area of a Robin phase's outer surface (its interface to the outside) [m^2; 2D: per
+    /// metre], as found at set-up; 0 for a phase without `robin`.
     pub fn outer_area(&self, name: &str) -> Option<f64> {
-        let pi = self.case.phase_index(name)?;
-        let surface =
-            crate::monitors::outer_surface(&self.parts, &self.cells, &self.kernel, pi as u16);
-        // The body holds the inner half of the colour gradient's band.
-        Some(2.0 * surface.iter().map(|w| w.1).sum::<f64>())
+        Some(self.outer_area[self.case.phase_index(name)?])
     }
 
     /// Checks every particle for non-finite values and runaway temperature or density.

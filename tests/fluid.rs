@@ -266,23 +266,35 @@ fn moving_case_restores_bit_for_bit_and_convects_heat() {
     assert!((gained - walls).abs() < 1e-9 * walls.abs());
 }
 
+/// The moving channel with `energy_every = every` over 0.2 s in communication steps of
+/// 0.02 s: the solver, its fluid steps and the stored energy at the start.
+fn spaced_channel(every: &str) -> (Solver, u64, f64) {
+    let mut s = solver(&moving_channel(&format!("energy_every = {every}")));
+    let stored0 = s.monitors().stored_energy;
+    let mut steps = 0;
+    for k in 1..=10 {
+        steps += s.advance_to(0.02 * k as f64).unwrap();
+    }
+    (s, steps, stored0)
+}
+
+/// A snapshot, a run on to 0.25 s, the snapshot restored and the same run again: equal bits.
+fn assert_rollback_is_bit_for_bit(mut s: Solver) {
+    let snap = s.snapshot();
+    s.advance_to(0.25).unwrap();
+    let first = bits(&s);
+    s.restore(&snap).unwrap();
+    s.advance_to(0.25).unwrap();
+    assert_eq!(first, bits(&s));
+}
+
 #[test]
 fn spacing_out_the_energy_equation_keeps_the_budget_and_the_heat_flow() {
     // The moving channel over 0.2 s in communication steps of 0.02 s, its energy equation
     // every fluid step and every 10: the walls' energy and the fluid's rise agree, the budget
     // closes to round-off either way, and the spaced run restores bit for bit.
-    let run = |every: u32| {
-        let src = moving_channel(&format!("energy_every = {every}"));
-        let mut s = solver(&src);
-        let stored0 = s.monitors().stored_energy;
-        let mut steps = 0;
-        for k in 1..=10 {
-            steps += s.advance_to(0.02 * k as f64).unwrap();
-        }
-        (s, steps, stored0)
-    };
-    let (one, steps1, stored0) = run(1);
-    let (ten, steps10, _) = run(10);
+    let (one, steps1, stored0) = spaced_channel("1");
+    let (ten, steps10, _) = spaced_channel("10");
     assert_eq!(steps1, steps10);
     assert_eq!(one.energy_steps(), steps1);
     // Every 10th fluid step, plus the one that lands each communication point.
@@ -314,14 +326,7 @@ fn spacing_out_the_energy_equation_keeps_the_budget_and_the_heat_flow() {
         100.0 * dq
     );
     assert!(de.abs() < 0.01 && dq.abs() < 0.01, "{de} {dq}");
-
-    let mut s = ten;
-    let snap = s.snapshot();
-    s.advance_to(0.25).unwrap();
-    let first = bits(&s);
-    s.restore(&snap).unwrap();
-    s.advance_to(0.25).unwrap();
-    assert_eq!(first, bits(&s));
+    assert_rollback_is_bit_for_bit(ten);
 }
 
 #[test]
@@ -329,17 +334,8 @@ fn automatic_energy_spacing_follows_the_displacement_and_keeps_the_heat_flow() {
     // The moving channel with energy_every = "auto": the energy equation waits until the
     // fastest particle has moved 0.1 dx. Its walls' energy and end heat flow agree with every
     // fluid step to well within 1 %, and the budget closes to round-off.
-    let run = |every: &str| {
-        let mut s = solver(&moving_channel(&format!("energy_every = {every}")));
-        let stored0 = s.monitors().stored_energy;
-        let mut steps = 0;
-        for k in 1..=10 {
-            steps += s.advance_to(0.02 * k as f64).unwrap();
-        }
-        (s, steps, stored0)
-    };
-    let (one, steps1, stored0) = run("1");
-    let (auto, steps_auto, _) = run("\"auto\"");
+    let (one, steps1, stored0) = spaced_channel("1");
+    let (auto, steps_auto, _) = spaced_channel("\"auto\"");
     assert_eq!(steps1, steps_auto);
     assert!(auto.energy_steps() < steps_auto, "auto spaced nothing out");
     let (m1, ma) = (one.monitors(), auto.monitors());
@@ -359,14 +355,7 @@ fn automatic_energy_spacing_follows_the_displacement_and_keeps_the_heat_flow() {
         100.0 * dq
     );
     assert!(de.abs() < 0.01 && dq.abs() < 0.01, "{de} {dq}");
-    // Rollback goes on bit for bit.
-    let mut s = auto;
-    let snap = s.snapshot();
-    s.advance_to(0.25).unwrap();
-    let first = bits(&s);
-    s.restore(&snap).unwrap();
-    s.advance_to(0.25).unwrap();
-    assert_eq!(first, bits(&s));
+    assert_rollback_is_bit_for_bit(auto);
 }
 
 #[test]

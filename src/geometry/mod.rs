@@ -160,6 +160,21 @@ fn shape_points(shape: &Shape, shell: Option<u32>, case: &Case) -> f64 {
     volume / dx.powi(dim)
 }
 
+/// Lines of a file, read in blocks (a CSV of particles may be large; it is read again in
+/// full only if the estimate lets the case through).
+fn line_count(path: &std::path::Path) -> std::io::Result<usize> {
+    use std::io::Read;
+    let mut file = std::fs::File::open(path)?;
+    let mut block = vec![0u8; 1 << 16];
+    let mut lines = 0;
+    loop {
+        match file.read(&mut block)? {
+            0 => return Ok(lines),
+            n => lines += block[..n].iter().filter(|&&b| b == b'\n').count(),
+        }
+    }
+}
+
 /// Estimates particles, fill work and memory of `case` without building anything (CSV
 /// files are counted by their lines).
 pub fn estimate(case: &Case) -> Result<Estimate, CaseError> {
@@ -172,13 +187,12 @@ pub fn estimate(case: &Case) -> Result<Estimate, CaseError> {
     for (ri, region) in case.regions.iter().enumerate() {
         match &region.shape {
             Shape::Csv { path } => {
-                let text = std::fs::read(path).map_err(|e| {
+                let n = line_count(path).map_err(|e| {
                     case.invalid(
                         &format!("region[{ri}].file"),
                         format!("{}: {e}", path.display()),
                     )
-                })?;
-                let n = text.iter().filter(|&&b| b == b'\n').count() as f64;
+                })? as f64;
                 rows += n;
                 visits += n;
             }
