@@ -77,6 +77,10 @@ impl Kernel for WendlandC2 {
 pub struct CubicSpline {
     h: f64,
     sigma: f64,
+    inv_h: f64,
+    /// sigma / h^2: dW/dr / r = (sigma / h^2) (-3 + 9 q / 4) for q < 1 and
+    /// -(3 sigma / 4 h^2) (2 - q)^2 / q for 1 <= q < 2 (one division a pair, not four).
+    grad: f64,
 }
 
 impl CubicSpline {
@@ -85,7 +89,12 @@ impl CubicSpline {
             2 => 10.0 / (7.0 * PI * h * h),
             _ => 1.0 / (PI * h * h * h),
         };
-        CubicSpline { h, sigma }
+        CubicSpline {
+            h,
+            sigma,
+            inv_h: 1.0 / h,
+            grad: sigma / (h * h),
+        }
     }
 }
 
@@ -97,7 +106,7 @@ impl Kernel for CubicSpline {
 
     #[inline]
     fn w(&self, r: f64) -> f64 {
-        let q = r / self.h;
+        let q = r * self.inv_h;
         if q < 1.0 {
             self.sigma * (1.0 - 1.5 * q * q + 0.75 * q * q * q)
         } else if q < 2.0 {
@@ -109,7 +118,7 @@ impl Kernel for CubicSpline {
 
     #[inline]
     fn dw_dr(&self, r: f64) -> f64 {
-        let q = r / self.h;
+        let q = r * self.inv_h;
         let dq = if q < 1.0 {
             -3.0 * q + 2.25 * q * q
         } else if q < 2.0 {
@@ -117,17 +126,23 @@ impl Kernel for CubicSpline {
         } else {
             0.0
         };
-        self.sigma * dq / self.h
+        self.sigma * dq * self.inv_h
     }
 
     #[inline]
     fn dw_dr_over_r(&self, r: f64) -> f64 {
-        let q = r / self.h;
-        if q < 1.0 {
-            // Finite at r = 0 (coincident particles).
-            self.sigma * (-3.0 + 2.25 * q) / (self.h * self.h)
+        let q = r * self.inv_h;
+        // Both branches computed and one selected: the inner/outer split is data-dependent
+        // (about a quarter of the pairs inside q = 1), a branch the predictor misses often.
+        // Finite at r = 0 (coincident particles): the inner form is selected there.
+        let inner = -3.0 + 2.25 * q;
+        let t = 2.0 - q;
+        let outer = -0.75 * t * t / q;
+        let g = if q < 1.0 { inner } else { outer };
+        if q < 2.0 {
+            self.grad * g
         } else {
-            self.dw_dr(r) / r
+            0.0
         }
     }
 }

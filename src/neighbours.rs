@@ -1,6 +1,9 @@
-//! Cell-list neighbour search with periodic axes, the spatial sort that puts particles of one
-//! cell next to each other in memory, and for moving cases a Verlet list (neighbours within
-//! the radius plus a skin) kept until some particle has moved half the skin.
+//! Cell-list neighbour search with periodic axes and the spatial sort that puts particles of
+//! one cell next to each other in memory. Moving particles stay in the cells they were sorted
+//! into until some particle has moved half a skin: the cells are a skin wider than the
+//! radius needs, so the search around a particle's sorted cell still finds every neighbour,
+//! and no list of neighbours is stored (DualSPHysics' cell-linked traversal, which keeps
+//! memory near 200 bytes a particle).
 
 use rayon::prelude::*;
 
@@ -8,14 +11,17 @@ use crate::case::Domain;
 use crate::particles::Particles;
 
 /// Cells per interaction radius along each axis.
-const SUB: usize = 2;
+const SUB: usize = 3;
 
-/// Skin of a kept neighbour list, as a fraction of the radius: the list holds the pairs
-/// within `radius (1 + SKIN)`, so it stays complete until some particle has moved half the
-/// skin, and is rebuilt (with a re-sort) only then (a Verlet list). The gear-splash example
-/// over 0.02 s took 39.0 / 35.8 / 41.5 / 46.6 s with skins of 0.025 / 0.05 / 0.1 / 0.2 (every
-/// step a rebuild: 52.0 s).
+/// Skin of the cells, as a fraction of the radius: cells are sized for `radius (1 + SKIN)`, so
+/// the search around the cell a particle was sorted into stays complete until some particle
+/// has moved half the skin, and the particles are re-sorted only then.
 const SKIN: f64 = 0.05;
+
+/// Candidates within the radius are gathered in batches of this many before the pair term
+/// runs over them: the distance test becomes a branch-free loop over a cell's contiguous
+/// particles, and the pair term a loop without the test.
+const BATCH: usize = 128;
 
 /// The grid is stored densely (a start offset for every cell) while it has at most this many
 /// cells per particle; a sparser grid (a small part in a large domain) stores only its
@@ -35,7 +41,7 @@ enum Cells {
     },
 }
 
-/// How far a kept list reaches: the radius plus the skin.
+/// How far the cells reach: the radius plus the skin.
 fn list_radius(radius: f64) -> f64 {
     radius * (1.0 + SKIN)
 }
@@ -55,21 +61,18 @@ pub struct CellList {
     /// Whether the per-cell shifts give the minimum image (more than `2 SUB` cells on every
     /// periodic axis); otherwise each pair is wrapped on its own.
     shifts_exact: bool,
-    /// Whether [`CellList::sort`] also records each particle's neighbours (moving cases,
-    /// where several passes a step would otherwise search the cells again).
-    keep_list: bool,
-    /// Candidates of particle `i` within the radius plus the skin:
-    /// `list[offsets[i]..offsets[i + 1]]` (when kept).
-    offsets: Vec<u32>,
-    list: Vec<u32>,
-    /// Positions at the last sort, in particle order: how far particles have moved since the
-    /// list was built.
+    /// Whether particles move between sorts (moving cases): the sort then records the
+    /// positions it binned them at, and which particles have another phase within reach.
+    track: bool,
+    /// Positions at the last sort, in particle order: how far particles have moved since
+    /// (tracked cells only).
     reference: Vec<[f64; 3]>,
-    /// Sorts so far (benchmarks report how often a kept list was rebuilt).
+    /// Sorts so far (benchmarks report how often moving particles were re-sorted).
     sorts: u64,
-    /// Per particle, whether its kept list holds a particle of another phase.
+    /// Per particle, whether a particle of another phase lies within the radius plus the skin
+    /// (tracked cells only).
     mixed: Vec<bool>,
-    /// Cell of each particle at the last sort (scratch).
+    /// Cell of each particle at the last sort: the search starts from it.
     cell_of_particle: Vec<u64>,
 }
 
@@ -126,9 +129,7 @@ impl CellList {
             radius,
             cells: Cells::Dense { start: Vec::new() },
             shifts_exact: (0..dim).all(|a| !domain.periodic[a] || n[a] > 2 * SUB),
-            keep_list: false,
-            offsets: Vec::new(),
-            list: Vec::new(),
+            track: false,
             reference: Vec::new(),
             sorts: 0,
             mixed: Vec::new(),
@@ -239,27 +240,20 @@ impl CellList {
             self.cells = Cells::Sparse { slot, start };
         }
         self.cell_of_particle = cells;
-        self.offsets.clear();
-        self.list.clear();
         self.mixed.clear();
         self.reference.clear();
-        if self.keeps_list() {
+        if self.track {
             self.reference
                 .extend((0..parts.len()).map(|i| parts.position(i)));
-            self.build_list(parts);
+            self.find_mixed(parts);
         }
     }
 
-    /// Whether sorts record a neighbour list (asked for, and the per-cell shifts exact).
-    fn keeps_list(&self) -> bool {
-        self.keep_list && self.shifts_exact
-    }
-
-    /// After particles moved: re-sorts (and rebuilds the list) when the kept list may have
-    /// gone incomplete, that is when some particle moved more than half the skin since the
-    /// last sort; without a kept list, always. Returns whether it re-sorted.
+    /// Re-sorts when the search around the sorted cells may have gone incomplete, that is
+    /// when some particle moved more than half the skin since the last sort; without
+    /// tracking, always. Returns whether it re-sorted.
     pub fn refresh(&mut self, parts: &mut Particles) -> bool {
-        if self.keeps_list() && self.reference.len() == parts.len() {
+        if self.track && self.reference.len() == parts.len() {
             let half_skin = 0.5 * SKIN * self.radius;
             let limit = half_skin * half_skin;
             let moved_far = (0..parts.len()).into_par_iter().any(|i| {
@@ -279,17 +273,17 @@ impl CellList {
         self.sorts
     }
 
-    /// Positions at the last sort (empty without a kept list), for snapshots.
+    /// Positions at the last sort (empty without tracking), for snapshots.
     pub fn reference(&self) -> &[[f64; 3]] {
         &self.reference
     }
 
-    /// Rebuilds the cells and the list as the last sort built them at `reference` (positions
-    /// in the current particle order, from [`Self::reference`]), so that a restored state
-    /// finds the same candidates in the same order and continues bit for bit. Falls back to a
-    /// plain sort where `reference` cannot be that (wrong length, or not in cell order).
+    /// Rebuilds the cells as the last sort built them at `reference` (positions in the
+    /// current particle order, from [`Self::reference`]), so that a restored state finds the
+    /// same candidates in the same order and continues bit for bit. Falls back to a plain
+    /// sort where `reference` cannot be that (wrong length, or not in cell order).
     pub fn restore_reference(&mut self, parts: &mut Particles, reference: &[[f64; 3]]) {
-        let usable = self.keeps_list()
+        let usable = self.track
             && reference.len() == parts.len()
             && reference
                 .windows(2)
@@ -309,55 +303,31 @@ impl CellList {
         }
     }
 
-    /// Keep a neighbour list from each sort (see [`CellList::for_each_neighbour`]).
-    pub fn keep_list(&mut self, keep: bool) {
-        self.keep_list = keep;
+    /// Track moving particles: each sort records where it binned them, and
+    /// [`Self::refresh`] re-sorts only once one has moved half the skin.
+    pub fn track_motion(&mut self, track: bool) {
+        self.track = track;
     }
 
-    /// Records every particle's neighbours within the radius, in parallel by chunks. (Keeping
-    /// the chunk buffers from sort to sort saved nothing measurable and held a second copy of
-    /// the list, 450 B/particle in 3D.)
-    fn build_list(&mut self, parts: &Particles) {
-        const CHUNK: usize = 1024;
-        let n = parts.len();
-        type Chunk = (Vec<u32>, Vec<u32>, Vec<bool>);
-        let chunks: Vec<Chunk> = (0..n.div_ceil(CHUNK))
-            .into_par_iter()
-            .map(|c| {
-                let range = c * CHUNK..((c + 1) * CHUNK).min(n);
-                let mut counts = Vec::with_capacity(range.len());
-                let mut mixed = Vec::with_capacity(range.len());
-                let mut js = Vec::new();
-                let reach = list_radius(self.radius);
-                for i in range {
-                    let before = js.len();
-                    self.search_within(parts, i, reach * reach, |j, _, _| js.push(j as u32));
-                    counts.push((js.len() - before) as u32);
-                    let phase = parts.phase[i];
-                    mixed.push(
-                        js[before..]
-                            .iter()
-                            .any(|&j| parts.phase[j as usize] != phase),
-                    );
-                }
-                (counts, js, mixed)
-            })
-            .collect();
-        self.offsets.reserve(n + 1);
-        self.offsets.push(0);
-        let mut at = 0u32;
-        for (counts, js, mixed) in &chunks {
-            for &k in counts {
-                at += k;
-                self.offsets.push(at);
-            }
-            self.list.extend_from_slice(js);
-            self.mixed.extend_from_slice(mixed);
-        }
+    /// Which particles have another phase within the radius plus the skin.
+    fn find_mixed(&mut self, parts: &Particles) {
+        let reach = list_radius(self.radius);
+        let mut mixed = std::mem::take(&mut self.mixed);
+        mixed.clear();
+        mixed.resize(parts.len(), false);
+        mixed.par_iter_mut().enumerate().for_each(|(i, m)| {
+            let phase = parts.phase[i];
+            let mut other = false;
+            self.search_within(parts, i, reach * reach, |j, _, _| {
+                other |= parts.phase[j] != phase;
+            });
+            *m = other;
+        });
+        self.mixed = mixed;
     }
 
-    /// Whether particle `i` may have neighbours of another phase: false only when the kept
-    /// list shows none within the radius plus the skin (a wall deep inside a wall, or away
+    /// Whether particle `i` may have neighbours of another phase: false only when the last
+    /// sort found none within the radius plus the skin (a wall deep inside a wall, or away
     /// from the fluid), so passes that only act across phases can skip it.
     #[inline]
     pub fn meets_other_phases(&self, i: usize) -> bool {
@@ -384,38 +354,35 @@ impl CellList {
     }
 
     /// Calls `f(j, r_ij, |r_ij|^2)` for every particle `j != i` closer than the radius.
-    /// Requires [`CellList::sort`] to have been called on these particles (and, with a kept
-    /// list, no particle to have moved half the skin since: [`CellList::refresh`]).
+    /// Requires [`CellList::sort`] to have been called on these particles (and, when
+    /// tracking, no particle to have moved half the skin since: [`CellList::refresh`]).
     #[inline]
     pub fn for_each_neighbour(
         &self,
         parts: &Particles,
         i: usize,
-        mut f: impl FnMut(usize, [f64; 3], f64),
+        f: impl FnMut(usize, [f64; 3], f64),
     ) {
-        if self.offsets.is_empty() {
-            return self.search(parts, i, f);
-        }
-        let r2max = self.radius * self.radius;
-        let p = parts.position(i);
-        for &j in &self.list[self.offsets[i] as usize..self.offsets[i + 1] as usize] {
-            let j = j as usize;
-            let d = self.displacement(p, parts.position(j));
-            let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-            if r2 < r2max {
-                f(j, d, r2);
-            }
-        }
-    }
-
-    /// The cell search behind [`CellList::for_each_neighbour`].
-    #[inline]
-    fn search(&self, parts: &Particles, i: usize, f: impl FnMut(usize, [f64; 3], f64)) {
         self.search_within(parts, i, self.radius * self.radius, f)
     }
 
+    /// Cell coordinates of particle `i`'s cell at the last sort.
+    #[inline]
+    fn sorted_cell(&self, i: usize) -> [usize; 3] {
+        let key = self.cell_of_particle[i];
+        let (nx, ny) = (self.n[0] as u64, self.n[1] as u64);
+        [
+            (key % nx) as usize,
+            ((key / nx) % ny) as usize,
+            (key / (nx * ny)) as usize,
+        ]
+    }
+
     /// Calls `f(j, r_ij, |r_ij|^2)` for the particles closer than `sqrt(r2max)` (at most the
-    /// radius plus the skin, which the cells still cover: 2 SUB cells of radius / SUB).
+    /// radius plus the skin, which the cells still cover: 2 SUB cells of radius / SUB),
+    /// searching the cells around the one particle `i` was sorted into. Candidates are tested
+    /// without branches and gathered in batches; `f` then runs over each batch in the order
+    /// of the sorted particles, so the pair sums are the same in every pass and every run.
     #[inline]
     fn search_within(
         &self,
@@ -431,35 +398,82 @@ impl CellList {
                 || (!self.periodic[a] && self.n[a] <= 2 * SUB + 1)
         }));
         let p = parts.position(i);
-        let [ax, ay, az] = std::array::from_fn(|a| {
-            around(
-                self.coord(a, p[a]),
-                self.n[a],
-                self.periodic[a],
-                self.length[a],
-            )
-        });
+        let c = self.sorted_cell(i);
+        let [ax, ay, az] =
+            std::array::from_fn(|a| around(c[a], self.n[a], self.periodic[a], self.length[a]));
+        // Moving particles may have crossed a periodic boundary since the sort, which the
+        // per-cell image shifts do not know: they take the minimum image per pair.
+        let per_pair = !self.shifts_exact || (self.track && self.periodic.iter().any(|&p| p));
+        let mut js = [0u32; BATCH];
+        let mut ds = [[0.0f64; 3]; BATCH];
+        let mut r2s = [0.0f64; BATCH];
+        let mut len = 0;
+        let mut flush = |len: usize, js: &[u32], ds: &[[f64; 3]], r2s: &[f64]| {
+            for k in 0..len {
+                f(js[k] as usize, ds[k], r2s[k]);
+            }
+        };
+        let (xs, ys, zs) = (&parts.x[..], &parts.y[..], &parts.z[..]);
         for &(cz, sz) in &az.0[..az.1] {
             for &(cy, sy) in &ay.0[..ay.1] {
-                for &(cx, sx) in &ax.0[..ax.1] {
-                    let range = self.particles_in(self.key([cx, cy, cz]));
+                let mut k = 0;
+                while k < ax.1 {
+                    // A run of consecutive cells with one image shift holds contiguous
+                    // particles (cells are numbered along x first).
+                    let (first, sx) = ax.0[k];
+                    let mut last = first;
+                    k += 1;
+                    while k < ax.1 && ax.0[k].0 == last + 1 && ax.0[k].1 == sx {
+                        last += 1;
+                        k += 1;
+                    }
+                    let range =
+                        self.particles_in_run(self.key([first, cy, cz]), self.key([last, cy, cz]));
                     // p - (q + shift), the shift taking q to its image next to p.
                     let (px, py, pz) = (p[0] - sx, p[1] - sy, p[2] - sz);
                     for j in range {
-                        if j == i {
-                            continue;
-                        }
-                        let d = if self.shifts_exact {
-                            [px - parts.x[j], py - parts.y[j], pz - parts.z[j]]
+                        let d = if per_pair {
+                            self.displacement(p, [xs[j], ys[j], zs[j]])
                         } else {
-                            self.displacement(p, parts.position(j))
+                            [px - xs[j], py - ys[j], pz - zs[j]]
                         };
                         let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                        if r2 < r2max {
-                            f(j, d, r2);
+                        js[len] = j as u32;
+                        ds[len] = d;
+                        r2s[len] = r2;
+                        len += usize::from((r2 < r2max) & (j != i));
+                        if len == BATCH {
+                            flush(len, &js, &ds, &r2s);
+                            len = 0;
                         }
                     }
                 }
+            }
+        }
+        flush(len, &js, &ds, &r2s);
+    }
+
+    /// Particles of the cells with indices `first..=last` (consecutive along x), after a
+    /// sort: contiguous, as the sort orders them by cell index.
+    #[inline]
+    fn particles_in_run(&self, first: u64, last: u64) -> std::ops::Range<usize> {
+        match &self.cells {
+            Cells::Dense { start } => {
+                start[first as usize] as usize..start[last as usize + 1] as usize
+            }
+            Cells::Sparse { .. } => {
+                // Occupied cells only: the run starts at its first occupied cell and ends
+                // after its last.
+                let mut lo = None;
+                let mut hi = 0..0;
+                for key in first..=last {
+                    let r = self.particles_in(key);
+                    if !r.is_empty() {
+                        lo.get_or_insert(r.start);
+                        hi = r;
+                    }
+                }
+                lo.map_or(0..0, |lo| lo..hi.end)
             }
         }
     }
@@ -483,7 +497,6 @@ impl CellList {
             Cells::Sparse { slot, start } => slot.capacity() * 13 + start.capacity() * 4,
         };
         cells
-            + (self.offsets.capacity() + self.list.capacity()) * 4
             + self.cell_of_particle.capacity() * 8
             + self.reference.capacity() * 24
             + self.mixed.capacity()
@@ -544,21 +557,21 @@ mod tests {
         let radius = 0.26;
         let mut cells = CellList::new(&domain, 2, radius);
         cells.sort(&mut parts);
-        let mut listed = cells.clone();
-        listed.keep_list(true);
-        listed.sort(&mut parts.clone());
-        assert!(!listed.list.is_empty());
+        // Tracked cells (moving particles) take the minimum image per pair instead of the
+        // per-cell shifts: the same neighbours and displacements.
+        let mut tracked = cells.clone();
+        tracked.track_motion(true);
+        tracked.sort(&mut parts.clone());
         for i in 0..parts.len() {
             let found = found_neighbours(&cells, &parts, i);
-            // The kept list gives the same neighbours and displacements.
-            let mut from_list: Vec<(usize, [f64; 3])> = Vec::new();
-            listed.for_each_neighbour(&parts, i, |j, d, _| from_list.push((j, d)));
+            let mut per_pair: Vec<(usize, [f64; 3])> = Vec::new();
+            tracked.for_each_neighbour(&parts, i, |j, d, _| per_pair.push((j, d)));
             let mut from_cells: Vec<(usize, [f64; 3])> = Vec::new();
             cells.for_each_neighbour(&parts, i, |j, d, _| from_cells.push((j, d)));
-            from_list.sort_by_key(|e| e.0);
+            per_pair.sort_by_key(|e| e.0);
             from_cells.sort_by_key(|e| e.0);
-            assert_eq!(from_list.len(), from_cells.len());
-            for (a, b) in from_list.iter().zip(&from_cells) {
+            assert_eq!(per_pair.len(), from_cells.len());
+            for (a, b) in per_pair.iter().zip(&from_cells) {
                 assert_eq!(a.0, b.0);
                 assert!(
                     (0..3).all(|k| (a.1[k] - b.1[k]).abs() < 1e-12),
@@ -577,13 +590,13 @@ mod tests {
     }
 
     #[test]
-    fn a_kept_list_stays_complete_within_its_skin_and_restores_as_built() {
+    fn tracked_cells_stay_complete_within_their_skin_and_restore_as_sorted() {
         let (n, dx) = (16, 0.1);
         let domain = square(n, dx, [true, false]);
         let radius = 0.26;
         let mut parts = lattice(n, dx);
         let mut cells = CellList::new(&domain, 2, radius);
-        cells.keep_list(true);
+        cells.track_motion(true);
         cells.sort(&mut parts);
         let sorts = cells.sorts();
         // Every particle moves by up to just under half the skin, in varied directions.
@@ -603,33 +616,40 @@ mod tests {
                 "particle {i}"
             );
         }
-        // A state restored from these positions rebuilds the list of the last sort.
+        // A state restored from these positions rebuilds the cells of the last sort, so the
+        // search finds the same candidates in the same order.
         let mut restored = CellList::new(&domain, 2, radius);
-        restored.keep_list(true);
+        restored.track_motion(true);
         let mut copy = parts.clone();
         restored.restore_reference(&mut copy, cells.reference());
         assert_eq!(copy.x, parts.x);
-        assert_eq!(restored.offsets, cells.offsets);
-        assert_eq!(restored.list, cells.list);
+        assert_eq!(restored.cell_of_particle, cells.cell_of_particle);
         assert_eq!(restored.reference, cells.reference);
+        assert_eq!(restored.mixed, cells.mixed);
+        for i in 0..parts.len() {
+            let (mut a, mut b) = (Vec::new(), Vec::new());
+            cells.for_each_neighbour(&parts, i, |j, d, _| a.push((j, d)));
+            restored.for_each_neighbour(&copy, i, |j, d, _| b.push((j, d)));
+            assert_eq!(a, b, "particle {i}");
+        }
         // A reference that cannot be the last sort's (here: not in cell order) gives a plain
-        // sort at the current positions instead, which is still a complete list.
+        // sort at the current positions instead, which is still complete.
         let mut scrambled = cells.reference().to_vec();
         scrambled.reverse();
         let mut fallback = CellList::new(&domain, 2, radius);
-        fallback.keep_list(true);
+        fallback.track_motion(true);
         let mut copy = parts.clone();
         fallback.restore_reference(&mut copy, &scrambled);
         assert_eq!(fallback.reference.len(), copy.len());
         assert!((0..copy.len()).all(|i| fallback.reference[i] == copy.position(i)));
-        // Half the skin once exceeded, the list is rebuilt.
+        // Half the skin once exceeded, the particles are re-sorted.
         parts.y[0] += 1.002 * half_skin; // particle 0 had not moved
         assert!(cells.refresh(&mut parts));
         assert_eq!(cells.sorts(), sorts + 1);
     }
 
     #[test]
-    fn the_kept_list_knows_which_particles_meet_another_phase() {
+    fn tracked_cells_know_which_particles_meet_another_phase() {
         let (n, dx) = (16, 0.1);
         let domain = square(n, dx, [false, false]);
         let radius = 0.26;
@@ -638,10 +658,10 @@ mod tests {
             parts.phase[i] = u16::from(parts.y[i] > 0.8);
         }
         let mut cells = CellList::new(&domain, 2, radius);
-        // Without a list every particle may meet another phase.
+        // Untracked, every particle may meet another phase.
         cells.sort(&mut parts);
         assert!((0..parts.len()).all(|i| cells.meets_other_phases(i)));
-        cells.keep_list(true);
+        cells.track_motion(true);
         cells.sort(&mut parts);
         let reach = list_radius(radius);
         for i in 0..parts.len() {
@@ -669,7 +689,7 @@ mod tests {
         let mut parts = lattice(n, dx);
         let mut cells = CellList::new(&domain, 2, radius);
         assert!(cells.grid_cells() > 5e5);
-        cells.keep_list(true);
+        cells.track_motion(true);
         cells.sort(&mut parts);
         assert!(matches!(cells.cells, Cells::Sparse { .. }));
         let per_particle = cells.bytes() as f64 / parts.len() as f64;
@@ -709,15 +729,14 @@ mod tests {
     #[test]
     fn few_cells_on_a_periodic_axis_fall_back_to_the_minimum_image_per_pair() {
         // 4 cells across x: the per-cell shifts would see a cell twice, so pairs are wrapped
-        // one by one (and no list is kept).
+        // one by one.
         let (n, dx, radius) = (4, 0.1, 0.19);
         let domain = square(n, dx, [true, true]);
         let mut parts = lattice(n, dx);
         let mut cells = CellList::new(&domain, 2, radius);
         assert!(!cells.shifts_exact);
-        cells.keep_list(true);
+        cells.track_motion(true);
         cells.sort(&mut parts);
-        assert!(cells.list.is_empty());
         for i in 0..parts.len() {
             let found = found_neighbours(&cells, &parts, i);
             // Periodic both ways: each particle sees its 8 lattice neighbours (dx and dx sqrt 2).

@@ -3,7 +3,8 @@
 
 use rayon::prelude::*;
 
-use crate::physics::energy::CHUNK;
+/// Particles per parallel task: below one chunk a pass stays on the calling thread.
+pub const CHUNK: usize = 4096;
 
 /// `reduce` over `map(i)` for `i in 0..n`; parallel in chunks of [`CHUNK`] when `n` is larger.
 pub fn map_reduce<T, M, R>(n: usize, identity: T, map: M, reduce: R) -> T

@@ -169,7 +169,7 @@ fn stdout_of(cmd: &mut Command) -> String {
 }
 
 #[test]
-fn a_moving_case_benches_after_advancing_and_its_run_reports_list_rebuilds() {
+fn a_moving_case_benches_after_advancing_with_a_profile_and_its_run_reports_sorts() {
     let dir = tempfile::tempdir().unwrap();
     let case = dir.path().join("column.toml");
     std::fs::write(
@@ -189,13 +189,37 @@ fn a_moving_case_benches_after_advancing_and_its_run_reports_list_rebuilds() {
             .args(["bench", "--steps", "4", "--after", "0.05"])
             .arg(&case),
     );
-    // Header, then one row per thread count: name, threads, particles, steps, sorts, ...
+    // Header, then one row per thread count: name, threads, particles, steps, sorts, ...;
+    // each followed by the share of the loop each pass took.
     let rows: Vec<Vec<&str>> = text
         .lines()
         .skip(1)
+        .filter(|l| !l.contains("share of the loop"))
         .map(|l| l.split_whitespace().collect())
         .collect();
     assert!(!rows.is_empty(), "{text}");
+    let profiles: Vec<&str> = text
+        .lines()
+        .filter(|l| l.contains("share of the loop"))
+        .collect();
+    assert_eq!(profiles.len(), rows.len(), "{text}");
+    for p in profiles {
+        // The shares are of the timed loop: each in (0, 100] %, and together at most all of it.
+        let shares: Vec<f64> = p
+            .split(", ")
+            .map(|s| {
+                s.trim_end_matches(" %")
+                    .rsplit(' ')
+                    .next()
+                    .unwrap()
+                    .parse()
+                    .unwrap()
+            })
+            .collect();
+        assert!(p.contains("fluid rates"), "{p}");
+        assert!(shares.iter().all(|&s| s > 0.0 && s <= 100.0), "{p}");
+        assert!(shares.iter().sum::<f64>() <= 100.5, "{p}");
+    }
     for r in &rows {
         assert_eq!(r[0], "column", "{text}");
         assert_eq!(r[3], "4", "{text}");
@@ -217,17 +241,17 @@ fn a_moving_case_benches_after_advancing_and_its_run_reports_list_rebuilds() {
     assert_eq!(out.status.code(), Some(1));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("before the current time"), "{err}");
-    // A run of a moving case says how often its neighbour list was rebuilt.
+    // A run of a moving case says how often its particles were re-sorted into cells.
     let text = std::fs::read_to_string(&case).unwrap();
     std::fs::write(&case, text.replace("end_time = 1.0", "end_time = 0.05")).unwrap();
     let out_dir = dir.path().join("out");
     let text = stdout_of(tool().args(["run", "-q", "-o"]).arg(&out_dir).arg(&case));
     let line = text
         .lines()
-        .find(|l| l.starts_with("neighbour list rebuilt"))
+        .find(|l| l.starts_with("particles re-sorted into cells"))
         .unwrap_or_else(|| panic!("{text}"));
-    let rebuilds: u64 = line.split_whitespace().nth(3).unwrap().parse().unwrap();
-    assert!(rebuilds >= 1, "{line}");
+    let sorts: u64 = line.split_whitespace().nth(4).unwrap().parse().unwrap();
+    assert!(sorts >= 1, "{line}");
 }
 
 /// Runs the tool, which must fail, and returns what it wrote to stderr.

@@ -9,6 +9,7 @@ use std::time::Instant;
 
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
+use sph_thermal::solver::Pass;
 use sph_thermal::{Case, Solver};
 
 /// Counts heap bytes so the benchmark can report peak memory per particle.
@@ -116,7 +117,7 @@ enum Command {
         #[arg(long)]
         steps: Option<u64>,
         /// Advance each case to this simulation time [s] before timing (untimed): a moving
-        /// case started from rest seldom rebuilds its neighbour list in its first steps.
+        /// case started from rest seldom re-sorts its particles in its first steps.
         #[arg(long)]
         after: Option<f64>,
     },
@@ -321,10 +322,10 @@ fn run(path: &Path, output: Option<PathBuf>, quiet: bool) -> Result<()> {
         (summary.steps as f64 * n as f64) / secs
     );
     if solver.is_moving() {
-        let rebuilds = solver.neighbour_sorts() - sorts0;
+        let sorts = solver.neighbour_sorts() - sorts0;
         say!(
-            "neighbour list rebuilt {rebuilds} times ({:.1} steps a rebuild)",
-            summary.steps as f64 / rebuilds.max(1) as f64
+            "particles re-sorted into cells {sorts} times ({:.1} steps a sort)",
+            summary.steps as f64 / sorts.max(1) as f64
         );
         let energy = solver.energy_steps() - energy0;
         if energy > 0 && energy < summary.steps {
@@ -437,6 +438,7 @@ fn bench(mut cases: Vec<PathBuf>, steps: Option<u64>, after: Option<f64>) -> Res
                 };
                 let sorts = solver.neighbour_sorts();
                 let sim0 = solver.time();
+                solver.reset_profile();
                 let t0 = Instant::now();
                 // As a run takes them (a case with energy_every > 1 spaces out its energy
                 // steps as it would).
@@ -464,6 +466,16 @@ fn bench(mut cases: Vec<PathBuf>, steps: Option<u64>, after: Option<f64>) -> Res
                     held as f64 / n as f64,
                     rss
                 );
+                let profile = solver.profile();
+                if profile.total() > std::time::Duration::ZERO {
+                    let shares: Vec<String> = Pass::ALL
+                        .iter()
+                        .map(|&p| (p, profile.spent(p).as_secs_f64() / secs))
+                        .filter(|&(_, share)| share >= 0.0005)
+                        .map(|(p, share)| format!("{} {:.1} %", p.name(), 100.0 * share))
+                        .collect();
+                    say!("{:<28} share of the loop: {}", "", shares.join(", "));
+                }
                 drop(solver);
                 Ok(())
             })?;

@@ -21,10 +21,8 @@ use rayon::prelude::*;
 
 use crate::kernel::Kernel;
 use crate::neighbours::CellList;
+use crate::parallel::CHUNK;
 use crate::particles::Particles;
-
-/// Particles per parallel task in [`Conduction::sweep`].
-pub const CHUNK: usize = 4096;
 
 /// Pair coefficients of the energy equation, row by particle.
 #[derive(Debug, Clone, Default)]
@@ -363,6 +361,30 @@ impl<K: Kernel + ?Sized> MovingConduction<'_, K> {
         self.flows(i).1
     }
 
+    /// [`Conduction::max_row_rate`] from the neighbour search, without storing the pairs (a
+    /// stored list would hold 12 bytes for each of some 200 pairs a particle in 3D, ten times
+    /// what a moving particle otherwise needs, for one use at set-up).
+    pub fn max_row_rate(&self) -> f64 {
+        let p = self.parts;
+        (0..p.len())
+            .into_par_iter()
+            .filter(|&i| p.evolve[i])
+            .map(|i| {
+                let mut s = 0.0;
+                self.cells.for_each_neighbour(p, i, |j, _, r2| {
+                    s += pair_coefficient(
+                        p,
+                        i,
+                        j,
+                        pair_factor(self.kernel, r2, self.eta2),
+                        self.scale,
+                    );
+                });
+                s * (1.0 / p.capacity(i))
+            })
+            .reduce(|| 0.0, f64::max)
+    }
+
     /// [`Conduction::sweep`] from the particles' temperatures.
     pub fn sweep(
         &self,
@@ -426,7 +448,7 @@ mod tests {
         };
         for keep in [false, true] {
             let mut cells = CellList::new(&case.domain, 2, k.support());
-            cells.keep_list(keep);
+            cells.track_motion(keep);
             cells.sort(&mut parts);
             let stored = Conduction::build(&parts, &cells, &k, eta2, 1.1);
             let moving = MovingConduction {
@@ -455,6 +477,10 @@ mod tests {
                     (moving.cross_flow(i) - stored.cross_flow(&parts.temp, i)).abs()
                         <= 1e-12 * qscale
                 );
+                if i == 0 {
+                    let (a, b) = (moving.max_row_rate(), stored.max_row_rate());
+                    assert!(a > 0.0 && (a - b).abs() <= 1e-12 * b, "{a} {b}");
+                }
                 if !parts.evolve[i] {
                     assert_eq!(b.0[i], 0.0);
                 }

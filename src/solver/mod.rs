@@ -1,0 +1,529 @@
+//! The step loop: pair terms, explicit integration, wall heat-flow bookkeeping, and
+//! substepping that lands exactly on a target time.
+//!
+//! Data flows one way per step: wall temperatures (held or evolving) -> pair terms (rates and
+//! cross-phase flows) -> integrate -> wall energy. When the fluid moves, a step first moves it
+//! (kick, drift, walls to their poses, neighbour list refreshed, fluid forces, kick) and then
+//! takes the energy step on the new configuration.
+
+use rayon::prelude::*;
+
+use crate::case::{Case, CaseError, RigidPose};
+use crate::geometry;
+use crate::kernel::{self, AnyKernel, Kernel};
+use crate::limits;
+use crate::monitors::WallSurface;
+use crate::neighbours::CellList;
+use crate::particles::Particles;
+use crate::physics::energy::{laplacian_scale, Conduction};
+use crate::physics::fluid::{Fluid, FluidRates, WallMotion, WallState};
+use crate::Num;
+
+mod inputs;
+mod monitoring;
+mod moving;
+mod profile;
+mod snapshot;
+mod stepping;
+
+pub use profile::{Pass, Profile};
+pub use snapshot::{Kinematics, Snapshot};
+
+/// A temperature set from outside must be an absolute temperature in the physical range.
+fn check_temperature(name: &str, value: f64) -> Result<(), SolverError> {
+    if limits::TEMPERATURE.contains(value) {
+        Ok(())
+    } else {
+        Err(SolverError::BadTemperature {
+            name: name.to_string(),
+            value,
+        })
+    }
+}
+
+/// A weakly-compressible fluid compressed or expanded by more than this (relative to rho_0) is
+/// broken: a run stops there. A splash sheds free-surface particles whose density drops by 20 %
+/// and more, which a tighter bound would stop; DualSPHysics uses the same 30 %.
+pub const DENSITY_BOUND: f64 = 0.3;
+
+/// Errors from driving a simulation (the case itself was valid).
+#[derive(Debug, thiserror::Error)]
+pub enum SolverError {
+    #[error("no phase named {0:?}")]
+    UnknownPhase(String),
+    #[error("phase {name:?} is {kind} phase: only walls with evolve_temp = false take a prescribed temperature")]
+    NotAFixedWall { name: String, kind: &'static str },
+    #[error(
+        "temperature {} K for phase {name:?} is not allowed: expected {}", Num(*.value), limits::TEMPERATURE.describe()
+    )]
+    BadTemperature { name: String, value: f64 },
+    #[error(
+        "phase {0:?} is not a wall with evolve_temp = true: only evolving walls take a heat source"
+    )]
+    NotAnEvolvingWall(String),
+    #[error("phase {0:?} is not a FLUID phase")]
+    NotAFluid(String),
+    #[error("heat source {} W for phase {name:?} is not allowed: expected {}", Num(*.value), limits::HEAT_SOURCE.describe())]
+    BadHeatSource { name: String, value: f64 },
+    #[error("state has {particles} particles, this case has {expected}")]
+    SnapshotMismatch { particles: usize, expected: usize },
+    #[error("state refused: {0}")]
+    BadSnapshot(String),
+    #[error("phase {0:?} has no Robin interface (set robin = true on an evolving wall)")]
+    NotRobin(String),
+    #[error("conductance {} W/K for phase {name:?} is not allowed: expected {}", Num(*.value), limits::CONDUCTANCE.describe())]
+    BadConductance { name: String, value: f64 },
+    /// The simulation went unstable; it stops before writing nonsense.
+    #[error("unstable at t = {} s: particle {id} (phase {phase:?}) at ({x:.6e}, {y:.6e}, {z:.6e}) has {what}; {count} particle(s) affected. Reduce dt_factor, raise sound_speed or refine dx", crate::significant(*.time))]
+    Unstable {
+        time: f64,
+        id: u32,
+        phase: String,
+        x: f64,
+        y: f64,
+        z: f64,
+        what: String,
+        count: usize,
+    },
+    #[error("target time {} s is before the current time {} s", Num(*.target), Num(*.now))]
+    TimeBackwards { target: f64, now: f64 },
+    #[error("time {} s is not a finite time ahead", Num(*.0))]
+    BadTime(f64),
+    /// A call that would take more substeps than the case allows; refused before any step.
+    #[error("advancing {} s needs {} substeps of {} s; at most {} are allowed in one call (limits.max_substeps, or the environment variable {}): take shorter steps, or raise the limit", Num(*.span), limits::count(*.needed), Num(*.dt), limits::count(*.limit as f64), limits::Limits::ENV_SUBSTEPS)]
+    TooManySubsteps {
+        span: f64,
+        dt: f64,
+        needed: f64,
+        limit: u64,
+    },
+    /// The fluid's stable step collapsed during a call.
+    #[error("the fluid's stable step fell to {} s at t = {} s: after {} substeps in this call (at most {}) the run stops rather than hang. Reduce dt_factor, raise sound_speed or refine dx", Num(*.dt), Num(*.time), .steps, .limit)]
+    StepCollapsed {
+        time: f64,
+        dt: f64,
+        steps: u64,
+        limit: u64,
+    },
+}
+
+/// Summary of the discretisation, for `check` and the benchmark.
+#[derive(Debug, Clone)]
+pub struct SetupInfo {
+    pub particles_per_phase: Vec<(String, usize)>,
+    pub pairs: usize,
+    pub h: f64,
+    pub dt: f64,
+    /// `min(rho cp h^2 / k)` over evolving particles [s].
+    pub diffusion_time: f64,
+    pub laplacian_scale: f64,
+    pub bytes: usize,
+}
+
+pub struct Solver {
+    case: Case,
+    parts: Particles,
+    kernel: AnyKernel,
+    cells: CellList,
+    conduction: Conduction,
+    surfaces: Vec<WallSurface>,
+    scale: f64,
+    /// Time since the case's start time [s]: kept relative to the start so that a run from a
+    /// large start time steps exactly as one from 0 (absolute time loses the last digits of
+    /// a small step at 1e9 s and whole steps at 1e16 s).
+    elapsed: f64,
+    dt_max: f64,
+    diffusion_time: f64,
+    steps: u64,
+    /// Cumulative energy out of each wall phase (indexed like `surfaces`) [J].
+    wall_energy: Vec<f64>,
+    /// Step buffers, allocated once: heat from other phases per particle [W] and the
+    /// temperatures after the step (swapped with the current ones).
+    cross: Vec<f64>,
+    temp_next: Vec<f64>,
+    /// Heat generated inside each phase [W] (only evolving walls take it) and the heating
+    /// rate it gives each of its particles [K/s].
+    heat_source: Vec<f64>,
+    source_rate: Vec<f64>,
+    /// Weakly-compressible fluid dynamics, when the case switches it on.
+    fluid: Option<Fluid>,
+    wall_state: WallState,
+    /// Fluid rates at the current state (first same as last in the kick-drift-kick scheme).
+    fluid_rates: FluidRates,
+    /// Initial positions by particle id, for walls that move rigidly.
+    initial_positions: Vec<[f64; 3]>,
+    /// Kinematics of moving wall particles (zero elsewhere), for the wall state.
+    wall_motion: WallMotion,
+    /// Pose of each MOVINGWALL phase (by phase index) where [`Self::move_walls`] last put it.
+    wall_poses: Vec<Option<RigidPose>>,
+    /// Time and fluid steps since the energy equation last advanced (moving cases with
+    /// `energy_every > 1` defer it within [`Self::advance_to`]; zero between public calls).
+    energy_lag: f64,
+    energy_pending: u32,
+    /// With `energy_every = "auto"`: how far the fastest fluid particle has moved since the
+    /// energy equation last advanced (the sum of max |v| dt over the fluid steps) [m].
+    energy_travel: f64,
+    /// Steps the energy equation has taken (a work counter, as [`Self::neighbour_sorts`]).
+    energy_steps: u64,
+    /// Particle shifting directions (scratch, reused every step).
+    shift: Vec<[f64; 3]>,
+    /// Robin interfaces, per phase: the outside temperature [K] and conductance [W/K] set
+    /// from outside, and the energy taken in through them since the start [J].
+    robin_t: Vec<f64>,
+    robin_g: Vec<f64>,
+    external_energy: Vec<f64>,
+    /// Each particle's share of its phase's outer surface, by particle id (0 elsewhere).
+    robin_weight: Vec<f64>,
+    /// Area of each Robin phase's outer surface [m^2; 2D: per metre] (0 for other phases).
+    outer_area: Vec<f64>,
+    /// Heat into each phase from the others in the last step [W] (scratch).
+    phase_cross: Vec<f64>,
+    /// Time spent per pass.
+    profile: Profile,
+}
+
+impl SolverError {
+    /// Whether the call was refused before it changed anything (the solver is as it was).
+    pub fn changed_nothing(&self) -> bool {
+        !matches!(
+            self,
+            SolverError::Unstable { .. } | SolverError::StepCollapsed { .. }
+        )
+    }
+}
+
+impl Solver {
+    /// Generates the particles of `case` and sets up the solver.
+    pub fn new(case: Case) -> Result<Self, CaseError> {
+        let parts = geometry::generate(&case)?;
+        // A phase no region fills would report NaN temperatures and zero-area walls.
+        let mut filled = vec![false; case.phases.len()];
+        for &p in &parts.phase {
+            filled[p as usize] = true;
+        }
+        if let Some(pi) = filled.iter().position(|f| !f) {
+            return Err(case.invalid(
+                &format!("phase[{pi}]"),
+                format!(
+                    "phase {:?} has no particles: no region fills it (remove the phase, or \
+                     give it a region)",
+                    case.phases[pi].name
+                ),
+            ));
+        }
+        let s = Self::with_particles(case, parts);
+        s.check_time_step()?;
+        for (pi, p) in s.case.phases.iter().enumerate().filter(|(_, p)| p.robin) {
+            if s.outer_area[pi] == 0.0 {
+                return Err(s.case.invalid(
+                    &format!("phase[{pi}]"),
+                    format!(
+                        "phase {:?} has robin = true but no outer surface: every face of it \
+                         touches other particles (a Robin interface needs a free face, toward \
+                         the outside)",
+                        p.name
+                    ),
+                ));
+            }
+        }
+        s.check_hydrostatic_start()?;
+        Ok(s)
+    }
+
+    /// The energy equation's step must be a usable number: a step that is zero or subnormal
+    /// (a huge conductivity over a tiny heat capacity) would never reach any time.
+    fn check_time_step(&self) -> Result<(), CaseError> {
+        if !self.case.simulation.energy_transport || self.dt_max.is_normal() {
+            return Ok(());
+        }
+        let p = &self.parts;
+        let h = self.case.simulation.h();
+        let worst = (0..p.len())
+            .filter(|&i| p.evolve[i])
+            .min_by(|&a, &b| {
+                let t = |i: usize| p.rho[i] * p.heat_cap[i] * h * h / p.heat_cond[i];
+                t(a).total_cmp(&t(b))
+            })
+            .map(|i| self.case.phases[p.phase[i] as usize].name.clone())
+            .unwrap_or_default();
+        Err(self.case.invalid(
+            "simulation.dx",
+            format!(
+                "the energy equation's stable step is {} s (dt_factor x rho cp h^2 / k, smallest \
+                 in phase {worst:?}): no run can advance with it. Check heat_cond, heat_cap, \
+                 rho_0 and dx",
+                Num(self.dt_max)
+            ),
+        ))
+    }
+
+    /// A fluid whose start in hydrostatic balance is already compressed past the bound that
+    /// [`Self::check_health`] stops at would fail its first step: say so at set-up, with the
+    /// speed of sound it needs.
+    fn check_hydrostatic_start(&self) -> Result<(), CaseError> {
+        let Some(f) = &self.fluid else { return Ok(()) };
+        let p = &self.parts;
+        let worst = (0..p.len())
+            .filter(|&i| f.is_fluid(p.phase[i]))
+            .map(|i| (i, p.rho[i] / self.case.phases[p.phase[i] as usize].rho_0))
+            .max_by(|a, b| a.1.total_cmp(&b.1));
+        let Some((i, ratio)) = worst else {
+            return Ok(());
+        };
+        if ratio <= 1.0 + DENSITY_BOUND {
+            return Ok(());
+        }
+        let phase = p.phase[i] as usize;
+        let rho_0 = self.case.phases[phase].rho_0;
+        let g = f.hydrostatic_gravity(self.case.domain.periodic);
+        let g = g.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if g == 0.0 {
+            // Not a hydrostatic start: the first step's check says what is wrong.
+            return Ok(());
+        }
+        let depth = f.pressure(phase, p.rho[i]) / (rho_0 * g);
+        // 1 % compression at the bottom: c0^2 = 7 g H / (1.01^7 - 1), about (10 sqrt(g H))^2.
+        let needed = 10.0 * (g * depth).sqrt();
+        Err(self.case.invalid(
+            "simulation.sound_speed",
+            format!(
+                "{c0} m/s is too low for the {depth:.4} m deep column of phase {name:?}: at rest \
+                 under gravity its bottom is compressed by {:+.1} %, past the {:.0} % a run stops \
+                 at. Weakly-compressible SPH wants about 1 %: sound_speed >= 10 sqrt(g H) = \
+                 {needed:.3} m/s (ref_velocity >= {:.3} m/s)",
+                100.0 * (ratio - 1.0),
+                100.0 * DENSITY_BOUND,
+                0.1 * needed,
+                c0 = f.c0,
+                name = self.case.phases[phase].name,
+            ),
+        ))
+    }
+
+    /// Sets up the solver on given particles (tests and tools that place particles themselves).
+    pub fn with_particles(case: Case, parts: Particles) -> Self {
+        let sim = &case.simulation;
+        let h = sim.h();
+        let kernel = kernel::make(sim.kernel, h, sim.dimension);
+        let mut cells = CellList::new(&case.domain, sim.dimension, kernel.support());
+        // Moving particles stay in their sorted cells until one has moved half the skin.
+        cells.track_motion(sim.fluid.is_some());
+        let mut s = Solver {
+            elapsed: 0.0,
+            kernel,
+            cells,
+            parts,
+            conduction: Conduction::default(),
+            surfaces: Vec::new(),
+            scale: 1.0,
+            dt_max: 0.0,
+            diffusion_time: 0.0,
+            steps: 0,
+            wall_energy: Vec::new(),
+            cross: Vec::new(),
+            temp_next: Vec::new(),
+            heat_source: Vec::new(),
+            source_rate: Vec::new(),
+            fluid: Fluid::new(&case),
+            wall_state: WallState::default(),
+            fluid_rates: FluidRates::default(),
+            initial_positions: Vec::new(),
+            wall_motion: WallMotion::default(),
+            wall_poses: Vec::new(),
+            shift: Vec::new(),
+            phase_cross: Vec::new(),
+            profile: Profile::default(),
+            robin_t: Vec::new(),
+            robin_g: Vec::new(),
+            external_energy: Vec::new(),
+            robin_weight: Vec::new(),
+            outer_area: Vec::new(),
+            energy_lag: 0.0,
+            energy_pending: 0,
+            energy_travel: 0.0,
+            energy_steps: 0,
+            case,
+        };
+        if s.fluid.is_some() {
+            // Only walls that move need their drawn positions (24 bytes a particle).
+            if s.case.phases.iter().any(|ph| ph.motion.is_some()) {
+                let p = &s.parts;
+                let mut x0 = vec![[0.0; 3]; p.len()];
+                for i in 0..p.len() {
+                    x0[p.id[i] as usize] = p.position(i);
+                }
+                s.initial_positions = x0;
+            }
+            let t = s.time();
+            s.move_walls(t);
+        }
+        // After the walls are where their motion has them at the start time (which may be
+        // away from their drawn geometry): the search starts from where particles are.
+        s.cells.sort(&mut s.parts);
+        if let Some(f) = &s.fluid {
+            f.hydrostatic_init(&mut s.parts, s.case.simulation.dx, s.case.domain.periodic);
+        }
+        s.setup();
+        let scale = s.scale;
+        if let Some(f) = &mut s.fluid {
+            f.laplacian_scale = scale;
+        }
+        s.fluid_forces();
+        s
+    }
+
+    /// (Re)builds everything derived from positions and materials.
+    fn setup(&mut self) {
+        let sim = &self.case.simulation;
+        let h = sim.h();
+        let eta2 = sim.eta2();
+        self.scale = if sim.laplacian_correction {
+            laplacian_scale(&self.kernel, sim.dx, sim.dimension, eta2)
+        } else {
+            1.0
+        };
+        // Moving particles' pairs come from the neighbour search as each sweep goes.
+        self.conduction = if sim.energy_transport && !self.is_moving() {
+            Conduction::build(&self.parts, &self.cells, &self.kernel, eta2, self.scale)
+        } else {
+            Conduction::default()
+        };
+        self.surfaces = self
+            .case
+            .phases
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| p.kind.is_wall())
+            .map(|(pi, _)| WallSurface::build(&self.parts, &self.cells, &self.kernel, pi as u16))
+            .collect();
+        self.wall_energy.resize(self.surfaces.len(), 0.0);
+        self.cross = vec![0.0; self.parts.len()];
+        self.heat_source.resize(self.case.phases.len(), 0.0);
+        self.source_rate = vec![0.0; self.case.phases.len()];
+        let phases = &self.case.phases;
+        self.robin_t = phases.iter().map(|p| p.temp_0).collect();
+        self.robin_g = vec![0.0; phases.len()];
+        self.external_energy = vec![0.0; phases.len()];
+        self.robin_weight = if phases.iter().any(|p| p.robin) {
+            vec![0.0; self.parts.len()]
+        } else {
+            Vec::new()
+        };
+        self.outer_area = vec![0.0; phases.len()];
+        for (pi, _) in phases.iter().enumerate().filter(|(_, p)| p.robin) {
+            let surface =
+                crate::monitors::outer_surface(&self.parts, &self.cells, &self.kernel, pi as u16);
+            let sum: f64 = surface.iter().map(|w| w.1).sum();
+            for (id, w) in surface {
+                self.robin_weight[id as usize] = w / sum;
+            }
+            // The body holds the inner half of the colour gradient's band.
+            self.outer_area[pi] = 2.0 * sum;
+        }
+        self.temp_next = self.parts.temp.clone();
+        let parts = &self.parts;
+        self.diffusion_time = (0..parts.len())
+            .into_par_iter()
+            .filter(|&i| parts.evolve[i])
+            .map(|i| parts.rho[i] * parts.heat_cap[i] * h * h / parts.heat_cond[i])
+            .reduce(|| f64::INFINITY, f64::min);
+        let duration = sim.end_time - sim.start_time;
+        // The materials' step, capped by the bound under which forward Euler keeps every new
+        // temperature a convex combination of old ones (no overshoot at any contrast).
+        self.dt_max = if sim.energy_transport && self.diffusion_time.is_finite() {
+            let rate = if self.is_moving() {
+                self.moving_conduction().max_row_rate()
+            } else {
+                self.conduction.max_row_rate()
+            };
+            let cap = if rate > 0.0 {
+                1.0 / rate
+            } else {
+                f64::INFINITY
+            };
+            (sim.dt_factor * self.diffusion_time).min(cap).min(duration)
+        } else {
+            duration
+        };
+        self.evaluate();
+    }
+
+    /// Particle `id`'s share of its phase's outer surface (0 off it, and in cases without a
+    /// Robin interface, which keep no weights).
+    fn robin_weight(&self, id: u32) -> f64 {
+        self.robin_weight.get(id as usize).copied().unwrap_or(0.0)
+    }
+
+    /// Time spent per pass since the solver was made or [`Self::reset_profile`].
+    pub fn profile(&self) -> &Profile {
+        &self.profile
+    }
+
+    pub fn reset_profile(&mut self) {
+        self.profile = Profile::default();
+    }
+
+    pub fn case(&self) -> &Case {
+        &self.case
+    }
+
+    pub fn particles(&self) -> &Particles {
+        &self.parts
+    }
+
+    /// The stored conduction pairs of a case at rest (empty when the fluid moves: see
+    /// [`Self::pairs`]).
+    pub fn conduction(&self) -> &Conduction {
+        &self.conduction
+    }
+
+    /// The simulation time [s]: the case's start time plus the time advanced.
+    pub fn time(&self) -> f64 {
+        self.case.simulation.start_time + self.elapsed
+    }
+
+    /// Time advanced since the case's start time [s].
+    pub fn elapsed(&self) -> f64 {
+        self.elapsed
+    }
+
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Largest stable time step the case allows [s].
+    pub fn dt_max(&self) -> f64 {
+        self.dt_max
+    }
+
+    pub fn setup_info(&self) -> SetupInfo {
+        let mut counts = vec![0usize; self.case.phases.len()];
+        for &p in &self.parts.phase {
+            counts[p as usize] += 1;
+        }
+        SetupInfo {
+            particles_per_phase: self
+                .case
+                .phases
+                .iter()
+                .zip(counts)
+                .map(|(p, c)| (p.name.clone(), c))
+                .collect(),
+            pairs: self.pairs(),
+            h: self.case.simulation.h(),
+            dt: self.dt_max,
+            diffusion_time: self.diffusion_time,
+            laplacian_scale: self.scale,
+            bytes: self.bytes(),
+        }
+    }
+
+    /// Bytes held by particles, neighbour structures and monitors.
+    pub fn bytes(&self) -> usize {
+        self.parts.bytes()
+            + (self.cross.capacity() + self.temp_next.capacity()) * 8
+            + self.cells.bytes()
+            + self.conduction.bytes()
+            + self.surfaces.iter().map(WallSurface::bytes).sum::<usize>()
+    }
+}

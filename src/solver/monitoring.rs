@@ -1,0 +1,167 @@
+//! What a solver reports: wall heat flows, monitors, energies, work counters and stability
+//! bounds.
+
+use super::Solver;
+use crate::case::PhaseKind;
+use crate::monitors::{phase_temperatures, FluidMonitor, Monitors, WallMonitor, WallSurface};
+use crate::physics::energy::Conduction;
+
+impl Solver {
+    /// Steps the energy equation has taken in this solver (equal to the fluid steps unless
+    /// `energy_every > 1` spaces them out; restoring a snapshot does not rewind it).
+    pub fn energy_steps(&self) -> u64 {
+        self.energy_steps
+    }
+
+    /// Neighbour re-sorts so far (a moving case re-sorts when its kept list runs out).
+    pub fn neighbour_sorts(&self) -> u64 {
+        self.cells.sorts()
+    }
+
+    /// Interacting pairs (each counted from both sides) at the current positions.
+    pub fn pairs(&self) -> usize {
+        if self.is_moving() {
+            self.cells.pair_count(&self.parts)
+        } else {
+            self.conduction.pairs()
+        }
+    }
+
+    /// Heat flow out of each wall phase at the current temperatures [W], like `surfaces`.
+    pub(super) fn wall_heat_flows(&self, surfaces: &[WallSurface]) -> Vec<f64> {
+        surfaces.iter().map(|s| self.heat_flow_of(s)).collect()
+    }
+
+    pub(super) fn heat_flow_of(&self, s: &WallSurface) -> f64 {
+        if !self.case.simulation.energy_transport {
+            return 0.0;
+        }
+        // Q_w = sum_{j in w} sum_{i not in w} a_ij (T_j - T_i) = -sum_{j in w} cross_j.
+        if self.is_moving() {
+            let c = self.moving_conduction();
+            return -s
+                .interface
+                .iter()
+                .map(|&j| c.cross_flow(j as usize))
+                .sum::<f64>();
+        }
+        -s.interface
+            .iter()
+            .map(|&j| self.conduction.cross_flow(&self.parts.temp, j as usize))
+            .sum::<f64>()
+    }
+
+    /// Cumulative energy out of each wall phase [J], in the order of [`Monitors::walls`].
+    pub fn wall_energies(&self) -> &[f64] {
+        &self.wall_energy
+    }
+
+    /// Every monitor at the current time.
+    pub fn monitors(&self) -> Monitors {
+        let surfaces = self.current_surfaces();
+        let flows = self.wall_heat_flows(&surfaces);
+        let temp = &self.parts.temp;
+        let walls = surfaces
+            .iter()
+            .enumerate()
+            .map(|(k, s)| {
+                let (t_mean, _, _) = phase_temperatures(&self.parts, s.phase);
+                // A dry wall (nothing within a kernel support) has no area, no surface and no
+                // surroundings: its flux is 0, its surface its mean temperature and its
+                // reference its surface, never NaN.
+                let q = if s.area > 0.0 { flows[k] / s.area } else { 0.0 };
+                let t_surface = Some(s.t_surface(temp))
+                    .filter(|t| t.is_finite())
+                    .unwrap_or(t_mean);
+                let t_ref = Some(s.t_ref(temp))
+                    .filter(|t| t.is_finite())
+                    .unwrap_or(t_surface);
+                WallMonitor {
+                    name: self.case.phases[s.phase as usize].name.clone(),
+                    heat_flow: flows[k],
+                    energy: self.wall_energy[k],
+                    t_mean,
+                    t_surface,
+                    area: s.area,
+                    heat_flux: q,
+                    t_ref,
+                    // Undefined without a temperature difference: reported as 0 rather than
+                    // a NaN that an FMI importer would choke on.
+                    htc: if (t_surface - t_ref).abs() > 1e-9 {
+                        q / (t_surface - t_ref)
+                    } else {
+                        0.0
+                    },
+                    external_energy: self.case.phases[s.phase as usize]
+                        .robin
+                        .then(|| self.external_energy[s.phase as usize]),
+                }
+            })
+            .collect();
+        let fluids = self
+            .case
+            .phases
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| p.kind == PhaseKind::Fluid)
+            .map(|(pi, p)| {
+                let (t_mean, t_min, t_max) = phase_temperatures(&self.parts, pi as u16);
+                FluidMonitor {
+                    name: p.name.clone(),
+                    t_mean,
+                    t_min,
+                    t_max,
+                }
+            })
+            .collect();
+        Monitors {
+            time: self.time(),
+            thermal_energy: self.parts.thermal_energy(),
+            stored_energy: self.parts.stored_energy(),
+            walls,
+            fluids,
+        }
+    }
+
+    /// Measured explicit stability limit: `2 / lambda_max` of the conduction operator [s].
+    pub fn stability_limit(&self, iterations: usize) -> f64 {
+        let l = self.pair_list().max_eigenvalue(iterations);
+        if l > 0.0 {
+            2.0 / l
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// Largest step that keeps forward Euler a convex combination (maximum principle) [s].
+    pub fn positivity_limit(&self) -> f64 {
+        let r = self.pair_list().max_row_rate();
+        if r > 0.0 {
+            1.0 / r
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// The conduction pair list at the current positions: the stored one of a case at rest,
+    /// built anew for a moving case (which keeps none).
+    pub(super) fn pair_list(&self) -> std::borrow::Cow<'_, Conduction> {
+        if self.is_moving() && self.case.simulation.energy_transport {
+            let sim = &self.case.simulation;
+            std::borrow::Cow::Owned(Conduction::build(
+                &self.parts,
+                &self.cells,
+                &self.kernel,
+                sim.eta2(),
+                self.scale,
+            ))
+        } else {
+            std::borrow::Cow::Borrowed(&self.conduction)
+        }
+    }
+
+    /// `min(rho cp h^2 / k)` over evolving particles [s].
+    pub fn diffusion_time(&self) -> f64 {
+        self.diffusion_time
+    }
+}

@@ -1,0 +1,249 @@
+//! The evolving state of a solver, taken and restored bit for bit (FMU states, rollback),
+//! and checked value by value before it is restored.
+
+use super::{Solver, SolverError};
+use crate::limits;
+use crate::Num;
+
+/// Positions, velocities and densities of moving particles, in the solver's particle order
+/// (identified by particle id).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Kinematics {
+    pub id: Vec<u32>,
+    pub x: Vec<f64>,
+    pub y: Vec<f64>,
+    pub z: Vec<f64>,
+    pub vx: Vec<f64>,
+    pub vy: Vec<f64>,
+    pub vz: Vec<f64>,
+    pub rho: Vec<f64>,
+    pub pressure: Vec<f64>,
+    /// The fluid rates of the last force evaluation, which the next step starts from (they
+    /// were computed with half-step velocities, so they cannot be recomputed from the rest).
+    pub accel: Vec<[f64; 3]>,
+    pub drho: Vec<f64>,
+    /// Positions at which the neighbour list in use was built (empty without a kept list):
+    /// a restored state rebuilds the same list, so it continues bit for bit.
+    pub neighbour_reference: Vec<[f64; 3]>,
+}
+
+/// The evolving state of a solver: enough to continue bit for bit from where it was taken.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Snapshot {
+    /// Time advanced since the case's start time [s].
+    pub elapsed: f64,
+    pub steps: u64,
+    pub temp: Vec<f64>,
+    pub wall_energy: Vec<f64>,
+    pub heat_source: Vec<f64>,
+    /// Per phase: Robin outside temperature [K], conductance [W/K] and energy taken in [J].
+    pub external: Vec<[f64; 3]>,
+    /// Present when the fluid moves.
+    pub kinematics: Option<Kinematics>,
+}
+
+impl Solver {
+    /// The evolving state, for rolling back (FMI get/set state).
+    pub fn snapshot(&self) -> Snapshot {
+        Snapshot {
+            elapsed: self.elapsed,
+            steps: self.steps,
+            temp: self.parts.temp.clone(),
+            wall_energy: self.wall_energy.clone(),
+            heat_source: self.heat_source.clone(),
+            external: (0..self.case.phases.len())
+                .map(|p| [self.robin_t[p], self.robin_g[p], self.external_energy[p]])
+                .collect(),
+            kinematics: self.fluid.as_ref().map(|_| {
+                let p = &self.parts;
+                Kinematics {
+                    id: p.id.clone(),
+                    x: p.x.clone(),
+                    y: p.y.clone(),
+                    z: p.z.clone(),
+                    vx: p.vx.clone(),
+                    vy: p.vy.clone(),
+                    vz: p.vz.clone(),
+                    rho: p.rho.clone(),
+                    pressure: p.pressure.clone(),
+                    accel: self.fluid_rates.accel.clone(),
+                    drho: self.fluid_rates.drho.clone(),
+                    neighbour_reference: self.cells.reference().to_vec(),
+                }
+            }),
+        }
+    }
+
+    /// Checks every value of a snapshot with the rules its setters and the case file apply
+    /// (a state read back from bytes may have been edited): lengths, temperatures and heat
+    /// sources in range, finite energies and times, and for a moving case a permutation of
+    /// the particle ids, positions inside the domain and finite kinematics.
+    pub fn check_snapshot(&self, s: &Snapshot) -> Result<(), SolverError> {
+        let n = self.parts.len();
+        if s.temp.len() != n
+            || s.wall_energy.len() != self.wall_energy.len()
+            || s.heat_source.len() != self.heat_source.len()
+        {
+            return Err(SolverError::SnapshotMismatch {
+                particles: s.temp.len(),
+                expected: n,
+            });
+        }
+        let bad = |what: String| Err(SolverError::BadSnapshot(what));
+        if !(s.elapsed.is_finite() && s.elapsed >= 0.0) {
+            return bad(format!("time since the start {} s", Num(s.elapsed)));
+        }
+        if let Some((i, t)) = s
+            .temp
+            .iter()
+            .enumerate()
+            .find(|(_, t)| !limits::TEMPERATURE.contains(**t))
+        {
+            return bad(format!(
+                "particle {i} at {} K, outside {}",
+                Num(*t),
+                limits::TEMPERATURE.describe()
+            ));
+        }
+        if let Some(e) = s.wall_energy.iter().find(|e| !e.is_finite()) {
+            return bad(format!("a wall energy of {e} J"));
+        }
+        if let Some(w) = s
+            .heat_source
+            .iter()
+            .find(|w| !limits::HEAT_SOURCE.contains(**w))
+        {
+            return bad(format!("a heat source of {} W", Num(*w)));
+        }
+        if s.external.len() != self.case.phases.len() {
+            return bad("Robin interfaces of another case".into());
+        }
+        if let Some([t, g, e]) = s.external.iter().find(|[t, g, e]| {
+            !(limits::TEMPERATURE.contains(*t) && limits::CONDUCTANCE.contains(*g) && e.is_finite())
+        }) {
+            return bad(format!(
+                "a Robin interface at {} K, {} W/K, {} J",
+                Num(*t),
+                Num(*g),
+                Num(*e)
+            ));
+        }
+        match (&s.kinematics, &self.fluid) {
+            (None, None) => Ok(()),
+            (Some(_), None) | (None, Some(_)) => bad(
+                "it was taken from a case whose fluid moves differently (kinematics present or missing)"
+                    .into(),
+            ),
+            (Some(k), Some(_)) => {
+                let lengths = [
+                    k.x.len(),
+                    k.y.len(),
+                    k.z.len(),
+                    k.vx.len(),
+                    k.vy.len(),
+                    k.vz.len(),
+                    k.rho.len(),
+                    k.pressure.len(),
+                    k.accel.len(),
+                    k.drho.len(),
+                ];
+                if k.id.len() != n || lengths.iter().any(|&l| l != n) {
+                    return Err(SolverError::SnapshotMismatch {
+                        particles: k.id.len(),
+                        expected: n,
+                    });
+                }
+                if !(k.neighbour_reference.is_empty() || k.neighbour_reference.len() == n) {
+                    return bad("a neighbour reference of the wrong length".into());
+                }
+                let mut seen = vec![false; n];
+                for &id in &k.id {
+                    match seen.get_mut(id as usize) {
+                        Some(s) if !*s => *s = true,
+                        _ => return bad(format!("particle id {id} out of range or repeated")),
+                    }
+                }
+                let d = &self.case.domain;
+                let dim = self.case.simulation.dimension;
+                let fluid = self.fluid.as_ref().expect("matched above");
+                let mut phase_of = vec![0u16; n];
+                for (&id, &ph) in self.parts.id.iter().zip(&self.parts.phase) {
+                    phase_of[id as usize] = ph;
+                }
+                for i in 0..n {
+                    let x = [k.x[i], k.y[i], k.z[i]];
+                    // Fluid stays in the domain (a run stops when it leaves); a moving wall
+                    // may pass its edge but not infinity.
+                    let outside = if fluid.is_fluid(phase_of[k.id[i] as usize]) {
+                        (0..dim).any(|a| !(x[a] >= d.lo[a] && x[a] <= d.hi[a]))
+                    } else {
+                        x.iter().any(|c| !c.is_finite())
+                    };
+                    if outside || (dim == 2 && x[2] != 0.0) {
+                        return bad(format!("particle {} at {x:?}, outside the domain", k.id[i]));
+                    }
+                    let finite = [k.vx[i], k.vy[i], k.vz[i], k.rho[i], k.pressure[i], k.drho[i]]
+                        .into_iter()
+                        .chain(k.accel[i])
+                        .chain(k.neighbour_reference.get(i).copied().unwrap_or_default())
+                        .all(f64::is_finite);
+                    if !finite || k.rho[i] <= 0.0 {
+                        return bad(format!(
+                            "particle {} has a non-finite velocity, density, pressure or rate",
+                            k.id[i]
+                        ));
+                    }
+                }
+                Ok(())
+            }
+        }
+    }
+
+    /// Restores a snapshot taken from a solver of the same case. The snapshot is checked
+    /// first ([`Self::check_snapshot`]): a refused one leaves the solver as it was.
+    pub fn restore(&mut self, s: &Snapshot) -> Result<(), SolverError> {
+        self.check_snapshot(s)?;
+        for (pi, &w) in s.heat_source.iter().enumerate() {
+            if w != 0.0 || self.heat_source[pi] != 0.0 {
+                let name = self.case.phases[pi].name.clone();
+                self.set_heat_source(&name, w)?;
+            }
+        }
+        if let Some(k) = &s.kinematics {
+            // Put the particles in the saved order, then take the saved state.
+            let mut at = vec![usize::MAX; self.parts.len()];
+            for (i, &id) in self.parts.id.iter().enumerate() {
+                at[id as usize] = i;
+            }
+            let order: Vec<usize> = k.id.iter().map(|&id| at[id as usize]).collect();
+            self.parts.permute(&order);
+            let p = &mut self.parts;
+            p.x.copy_from_slice(&k.x);
+            p.y.copy_from_slice(&k.y);
+            p.z.copy_from_slice(&k.z);
+            p.vx.copy_from_slice(&k.vx);
+            p.vy.copy_from_slice(&k.vy);
+            p.vz.copy_from_slice(&k.vz);
+            p.rho.copy_from_slice(&k.rho);
+            p.pressure.copy_from_slice(&k.pressure);
+        }
+        self.elapsed = s.elapsed;
+        self.steps = s.steps;
+        // Snapshots are taken with the energy equation up to date; a run that failed half
+        // way may have left some of its time pending.
+        (self.energy_lag, self.energy_pending, self.energy_travel) = (0.0, 0, 0.0);
+        self.parts.temp.copy_from_slice(&s.temp);
+        self.wall_energy.copy_from_slice(&s.wall_energy);
+        for (p, [t, g, e]) in s.external.iter().enumerate() {
+            (self.robin_t[p], self.robin_g[p], self.external_energy[p]) = (*t, *g, *e);
+        }
+        if let Some(k) = &s.kinematics {
+            self.cells
+                .restore_reference(&mut self.parts, &k.neighbour_reference);
+            self.fluid_rates.accel.clone_from(&k.accel);
+            self.fluid_rates.drho.clone_from(&k.drho);
+        }
+        self.evaluate();
+        Ok(())
+    }
+}
