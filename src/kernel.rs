@@ -165,6 +165,19 @@ macro_rules! dispatch {
     };
 }
 
+/// Evaluates `$e` with `$k` bound to the concrete kernel inside the [`AnyKernel`] `$any`: a
+/// pass generic over [`Kernel`] is then compiled once per kernel, with the kernel's constants
+/// hoisted and no match on the variant for every pair.
+macro_rules! with_kernel {
+    ($any:expr, $k:ident => $e:expr) => {
+        match $any {
+            $crate::kernel::AnyKernel::WendlandC2($k) => $e,
+            $crate::kernel::AnyKernel::CubicSpline($k) => $e,
+        }
+    };
+}
+pub(crate) use with_kernel;
+
 impl Kernel for AnyKernel {
     #[inline]
     fn support(&self) -> f64 {

@@ -137,6 +137,20 @@ impl CellList {
         }
     }
 
+    /// Bytes the cells of `particles` particles would hold (the cell starts, dense or
+    /// sparse as [`Self::sort`] would choose, and the particles' sorted cells), for estimates
+    /// made before anything is built.
+    pub fn estimated_bytes(domain: &Domain, dim: usize, radius: f64, particles: f64) -> f64 {
+        let grid = Self::new(domain, dim, radius).grid_cells();
+        let cells = if grid <= DENSE_CELLS_PER_PARTICLE as f64 * particles + 4096.0 {
+            4.0 * grid
+        } else {
+            // Occupied cells only: key, slot and control byte, and a start each.
+            17.0 * grid.min(particles)
+        };
+        cells + 8.0 * particles
+    }
+
     fn coord(&self, a: usize, x: f64) -> usize {
         let c = ((x - self.origin[a]) / self.cell[a]).floor();
         (c.max(0.0) as usize).min(self.n[a] - 1)

@@ -668,3 +668,28 @@ fn messages_read_as_english() {
         .to_string();
     assert!(err.contains("\"oil\" is a FLUID phase"), "{err}");
 }
+
+#[test]
+fn the_memory_estimate_matches_what_a_solver_holds() {
+    // `check` and the budget read the estimate before anything is built: it must be close to
+    // what the solver then holds, at rest (a stored pair list) and moving (no pair list; a
+    // moving wall's kinematics on top). The benchmark measures the allocator's peak beside it
+    // (README, Performance); here the solver's own count, within the 20 % the budget promises.
+    for path in [
+        "benches/cases/box_3d_1e5.toml",
+        "benches/cases/dam_break_3d.toml",
+        "examples/gear_splash.toml",
+    ] {
+        let case = Case::load(Path::new(path)).unwrap();
+        let estimate = sph_thermal::geometry::estimate(&case).unwrap();
+        let solver = Solver::new(case).unwrap();
+        let held = solver.bytes() as f64 / solver.particles().len() as f64;
+        let ratio = estimate.bytes_per_particle / held;
+        println!(
+            "{path}: estimate {:.0} B/particle, solver holds {held:.0} ({:+.1} %)",
+            estimate.bytes_per_particle,
+            100.0 * (ratio - 1.0)
+        );
+        assert!((ratio - 1.0).abs() < 0.2, "{path}: {ratio}");
+    }
+}

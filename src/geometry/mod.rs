@@ -220,20 +220,35 @@ pub fn estimate(case: &Case) -> Result<Estimate, CaseError> {
     } else {
         4.0 / 3.0 * std::f64::consts::PI * reach.powi(3)
     };
-    // Particle fields, step buffers and cells (about 200 bytes), and 12 bytes a neighbour for
-    // the stored conduction pairs of a case at rest; a moving case holds its Verlet list (with
-    // a second copy while it is rebuilt), fluid rates and wall kinematics instead.
-    let pair_bytes = if sim.energy_transport || sim.fluid.is_some() {
-        12.0 * neighbours
+    // A case at rest: particle fields, step buffers and cells (about 200 bytes), and 12
+    // bytes a neighbour for its stored conduction pairs. A moving case stores no pairs
+    // (`neighbours` searches the cells each pass): particle fields (111 bytes), energy
+    // buffers (16), wall states (56), fluid rates (32), sort positions and phase flags (25),
+    // the cells, and the kinematics of moving walls (72) where there are any.
+    let bytes_per_particle = if sim.fluid.is_some() {
+        let radius = 2.0 * sim.h();
+        let cells = crate::neighbours::CellList::estimated_bytes(
+            &case.domain,
+            dim,
+            radius,
+            particles.max(1.0),
+        );
+        let moving_walls = if case.phases.iter().any(|p| p.motion.is_some()) {
+            72.0
+        } else {
+            0.0
+        };
+        240.0 + moving_walls + cells / particles.max(1.0)
+    } else if sim.energy_transport {
+        200.0 + 12.0 * neighbours
     } else {
-        0.0
+        200.0
     };
-    let base = if sim.fluid.is_some() { 700.0 } else { 200.0 };
     Ok(Estimate {
         particles,
         visits,
         neighbours,
-        bytes_per_particle: base + pair_bytes,
+        bytes_per_particle,
     })
 }
 

@@ -15,7 +15,7 @@
 //! first the neighbours of the particle's own phase, then those of other phases (the "cross"
 //! segment): the cross sums give the heat flow between phases (wall heat flow) for free. For
 //! moving particles, whose pairs change every step, [`MovingConduction`] computes the same
-//! coefficients from the neighbour list as the sweep meets them.
+//! coefficients from the neighbour search as the sweep meets them.
 
 use rayon::prelude::*;
 
@@ -107,7 +107,13 @@ pub fn pair_coefficient(parts: &Particles, i: usize, j: usize, factor: f64, scal
     let (ki, kj) = (parts.heat_cond[i], parts.heat_cond[j]);
     let masses = parts.mass[i] * parts.mass[j];
     let densities = parts.rho[i] * parts.rho[j];
-    let conductivity = (ki * kj) / (ki + kj);
+    // The harmonic mean, k / 2 between particles of one material (one division less for
+    // most pairs; symmetric either way).
+    let conductivity = if ki == kj {
+        0.5 * ki
+    } else {
+        (ki * kj) / (ki + kj)
+    };
     4.0 * (masses / densities) * conductivity * (-factor) * scale
 }
 

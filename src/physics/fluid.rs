@@ -16,6 +16,13 @@ use crate::particles::Particles;
 
 const GAMMA: f64 = 7.0;
 
+/// The acoustic step bound `dt <= ACOUSTIC_CFL h / (c0 + |v|max)`, physics.md's 0.25. With
+/// the density half-kicked beside the velocity (forward Euler for the acoustic pair) 0.25
+/// grew a free-surface instability in the hydrostatic tank and 0.125 was used; with the
+/// density advanced beside the positions (`Solver::move_fluid`) every fluid test holds its
+/// figures at 0.25 and at 0.4 alike.
+pub const ACOUSTIC_CFL: f64 = 0.25;
+
 /// Hydrodynamic state of wall particles, recomputed before each force evaluation.
 #[derive(Debug, Clone, Default)]
 pub struct WallState {
@@ -42,6 +49,13 @@ pub struct WallMotion {
     /// Angular velocity [rad/s]: the rigid velocity field differs across the kernel support,
     /// which the no-slip mirror accounts for.
     pub spin: Vec<[f64; 3]>,
+}
+
+impl WallState {
+    /// Bytes of the scratch the wall pass keeps between calls.
+    pub fn scratch_bytes(&self) -> usize {
+        self.fluid_pressure.capacity() * 8
+    }
 }
 
 impl WallMotion {
@@ -235,10 +249,7 @@ impl Fluid {
                 || (0.0, 0.0, 0.0),
                 |x, y| (x.0.max(y.0), x.1.max(y.1), x.2.max(y.2)),
             );
-        // physics.md bounds the acoustic step by 0.25 h / (c0 + |v|). With kick-drift-kick at
-        // h = 1.5 dx that factor grew a free-surface instability in the hydrostatic tank;
-        // 0.1 and 0.125 were stable, so half the bound is used.
-        let mut dt = 0.125 * self.h / (self.c0 + vmax);
+        let mut dt = ACOUSTIC_CFL * self.h / (self.c0 + vmax);
         if numax > 0.0 {
             dt = dt.min(0.125 * self.h * self.h / numax);
         }
@@ -345,24 +356,90 @@ impl Fluid {
         out.fluid_pressure = fluid_p;
     }
 
-    /// Half a kick: velocities and densities of fluid particles advance by `half` [s] at the
-    /// given rates. Without tension a density below rho_0 is floored there (zero pressure):
-    /// a particle leaving a free surface carries no suction, and no runaway expansion.
+    /// Half a kick: velocities of fluid particles advance by `half` [s] at the given
+    /// accelerations.
     pub fn kick(&self, parts: &mut Particles, rates: &FluidRates, half: f64) {
         for i in 0..parts.len() {
-            let ph = parts.phase[i] as usize;
-            if !self.is_fluid[ph] {
+            if !self.is_fluid[parts.phase[i] as usize] {
                 continue;
             }
             let a = rates.accel[i];
             parts.vx[i] += half * a[0];
             parts.vy[i] += half * a[1];
             parts.vz[i] += half * a[2];
-            parts.rho[i] += half * rates.drho[i];
+        }
+    }
+
+    /// A whole step of the densities at the rates of [`Self::continuity`]. Without tension a
+    /// density below rho_0 is floored there (zero pressure): a particle leaving a free
+    /// surface carries no suction, and no runaway expansion.
+    pub fn advance_density(&self, parts: &mut Particles, rates: &FluidRates, dt: f64) {
+        for i in 0..parts.len() {
+            let ph = parts.phase[i] as usize;
+            if !self.is_fluid[ph] {
+                continue;
+            }
+            parts.rho[i] += dt * rates.drho[i];
             if !self.tension && parts.rho[i] < self.rho0[ph] {
                 parts.rho[i] = self.rho0[ph];
             }
         }
+    }
+
+    /// Density rate of every fluid particle (zero for walls) from continuity with density
+    /// diffusion, at the particles' current positions, densities and velocities; `volume`
+    /// gets every particle's m / rho on the way (walls: their lattice volume).
+    pub fn continuity(
+        &self,
+        parts: &Particles,
+        cells: &CellList,
+        kernel: &(impl Kernel + ?Sized),
+        volume: &mut Vec<f64>,
+        out: &mut FluidRates,
+    ) {
+        out.resize(parts.len());
+        volume.resize(parts.len(), 0.0);
+        volume
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(i, v)| *v = parts.volume(i));
+        let volume = &volume[..];
+        let dh = self.delta * self.h * self.c0;
+        out.drho.par_iter_mut().enumerate().for_each(|(i, drho)| {
+            let pi_phase = parts.phase[i] as usize;
+            if !self.is_fluid[pi_phase] {
+                *drho = 0.0;
+                return;
+            }
+            let rho_i = parts.rho[i];
+            let v_i = parts.velocity(i);
+            let rho0 = self.rho0[pi_phase];
+            let rho0_over_b = rho0 / self.b[pi_phase];
+            let mut d = 0.0;
+            cells.for_each_neighbour(parts, i, |j, r, r2| {
+                if r2 == 0.0 {
+                    return;
+                }
+                let g = kernel.dw_dr_over_r(r2.sqrt());
+                if g == 0.0 {
+                    return;
+                }
+                let vol_j = volume[j];
+                let v_j = parts.velocity(j);
+                // rho_i sum V_j (v_i - v_j) . grad W (walls with their own velocity).
+                let vij = [v_i[0] - v_j[0], v_i[1] - v_j[1], v_i[2] - v_j[2]];
+                d += rho_i * vol_j * g * dot(vij, r);
+                if self.is_fluid(parts.phase[j]) {
+                    // Density diffusion (delta-SPH) minus its hydrostatic part, so a column
+                    // at rest under gravity stays at rest:
+                    // dh V_j psi_ji . grad W with psi_ji = 2 (rho_j - rho_i - hydro) r_ji / r^2,
+                    // and r_ji . grad W = -g r^2.
+                    let hydro = rho0 * hydrostatic_ratio(-rho0_over_b * dot(self.gravity, r));
+                    d -= 2.0 * dh * vol_j * g * ((parts.rho[j] - rho_i) - hydro);
+                }
+            });
+            *drho = d;
+        });
     }
 
     /// Particle shifting displacement per unit of `A h |v| dt`: `-grad C` for fluid particles
@@ -402,7 +479,9 @@ impl Fluid {
         });
     }
 
-    /// Acceleration and density rate of every fluid particle (zero for walls).
+    /// Acceleration of every fluid particle (zero for walls): pressure gradient, viscosity
+    /// and body force. (Density rates come from [`Self::continuity`], at the half-step
+    /// velocities.)
     pub fn rates(
         &self,
         parts: &Particles,
@@ -412,82 +491,60 @@ impl Fluid {
         out: &mut FluidRates,
     ) {
         out.resize(parts.len());
-        let dh = self.delta * self.h * self.c0;
         let av = self.alpha * self.h * self.c0;
-        out.accel
-            .par_iter_mut()
-            .zip(out.drho.par_iter_mut())
-            .enumerate()
-            .for_each(|(i, (acc, drho))| {
-                let pi_phase = parts.phase[i] as usize;
-                if !self.is_fluid[pi_phase] {
-                    *acc = [0.0; 3];
-                    *drho = 0.0;
+        out.accel.par_iter_mut().enumerate().for_each(|(i, acc)| {
+            let pi_phase = parts.phase[i] as usize;
+            if !self.is_fluid[pi_phase] {
+                *acc = [0.0; 3];
+                return;
+            }
+            let rho_i = parts.rho[i];
+            let inv_rho_i = 1.0 / rho_i;
+            let p_i = wall.pressure[i];
+            let v_i = parts.velocity(i);
+            let mu_i = wall.viscosity[i];
+            let mut a = [0.0; 3];
+            cells.for_each_neighbour(parts, i, |j, r, r2| {
+                if r2 == 0.0 {
                     return;
                 }
-                let rho_i = parts.rho[i];
-                let inv_rho_i = 1.0 / rho_i;
-                let p_i = wall.pressure[i];
-                let v_i = parts.velocity(i);
-                let mu_i = wall.viscosity[i];
-                let rho0 = self.rho0[pi_phase];
-                let rho0_over_b = rho0 / self.b[pi_phase];
-                let mut a = [0.0; 3];
-                let mut d = 0.0;
-                cells.for_each_neighbour(parts, i, |j, r, r2| {
-                    if r2 == 0.0 {
-                        return;
-                    }
-                    // grad_i W_ij = (dW/dr / |r_ij|) r_ij
-                    let g = kernel.dw_dr_over_r(r2.sqrt());
-                    if g == 0.0 {
-                        return;
-                    }
-                    let grad = [g * r[0], g * r[1], g * r[2]];
-                    let j_fluid = self.is_fluid(parts.phase[j]);
-                    let vol_j = wall.volume[j];
-                    let p_j = wall.pressure[j];
-                    let v_j = parts.velocity(j);
-                    // Continuity: rho_i sum V_j (v_i - v_j) . grad W (walls with their own velocity).
-                    let vij = [v_i[0] - v_j[0], v_i[1] - v_j[1], v_i[2] - v_j[2]];
-                    d += rho_i * vol_j * dot(vij, grad);
-                    if j_fluid {
-                        // Density diffusion (delta-SPH) minus its hydrostatic part, so a
-                        // column at rest under gravity stays at rest:
-                        // dh V_j psi_ji . grad W with psi_ji = 2 (rho_j - rho_i - hydro) r_ji / r^2,
-                        // and r_ji . grad W = -g r^2.
-                        let hydro = rho0 * hydrostatic_ratio(-rho0_over_b * dot(self.gravity, r));
-                        d -= 2.0 * dh * vol_j * g * ((parts.rho[j] - rho_i) - hydro);
-                    }
-                    // Symmetric pressure gradient.
-                    let pterm = -vol_j * (p_i + p_j) * inv_rho_i;
-                    // Morris viscosity; walls take the fluid's viscosity and mirrored velocity.
-                    let mu_j = if j_fluid { wall.viscosity[j] } else { mu_i };
-                    let vt = wall.velocity[j];
-                    let vij_visc = [v_i[0] - vt[0], v_i[1] - vt[1], v_i[2] - vt[2]];
-                    let inv_r2e = 1.0 / (r2 + self.eta2);
-                    let visc =
-                        self.laplacian_scale * vol_j * (mu_i + mu_j) * g * r2 * inv_rho_i * inv_r2e;
-                    // Monaghan's artificial viscosity, on approaching pairs only:
-                    // -m_j Pi_ij grad W, Pi_ij = -alpha c0 h (v_ij . r_ij) / (rho_ij (r^2 + eta^2)).
-                    let vr = dot(vij_visc, r);
-                    let art = if av > 0.0 && vr < 0.0 {
-                        let rho_j = wall.density[j];
-                        let rho_mean = 0.5 * (rho_i + rho_j);
-                        vol_j * rho_j * av * vr * inv_r2e / rho_mean
-                    } else {
-                        0.0
-                    };
-                    for k in 0..3 {
-                        a[k] += (pterm + art) * grad[k] + visc * vij_visc[k];
-                    }
-                });
-                for (ak, gk) in a.iter_mut().zip(self.gravity) {
-                    *ak += gk;
+                // grad_i W_ij = (dW/dr / |r_ij|) r_ij
+                let g = kernel.dw_dr_over_r(r2.sqrt());
+                if g == 0.0 {
+                    return;
                 }
-                *acc = a;
-                *drho = d;
+                let grad = [g * r[0], g * r[1], g * r[2]];
+                let j_fluid = self.is_fluid(parts.phase[j]);
+                let vol_j = wall.volume[j];
+                let p_j = wall.pressure[j];
+                // Symmetric pressure gradient.
+                let pterm = -vol_j * (p_i + p_j) * inv_rho_i;
+                // Morris viscosity; walls take the fluid's viscosity and mirrored velocity.
+                let mu_j = if j_fluid { wall.viscosity[j] } else { mu_i };
+                let vt = wall.velocity[j];
+                let vij_visc = [v_i[0] - vt[0], v_i[1] - vt[1], v_i[2] - vt[2]];
+                let inv_r2e = 1.0 / (r2 + self.eta2);
+                let visc =
+                    self.laplacian_scale * vol_j * (mu_i + mu_j) * g * r2 * inv_rho_i * inv_r2e;
+                // Monaghan's artificial viscosity, on approaching pairs only:
+                // -m_j Pi_ij grad W, Pi_ij = -alpha c0 h (v_ij . r_ij) / (rho_ij (r^2 + eta^2)).
+                let vr = dot(vij_visc, r);
+                let art = if av > 0.0 && vr < 0.0 {
+                    let rho_j = wall.density[j];
+                    let rho_mean = 0.5 * (rho_i + rho_j);
+                    vol_j * rho_j * av * vr * inv_r2e / rho_mean
+                } else {
+                    0.0
+                };
+                for k in 0..3 {
+                    a[k] += (pterm + art) * grad[k] + visc * vij_visc[k];
+                }
             });
+            for (ak, gk) in a.iter_mut().zip(self.gravity) {
+                *ak += gk;
+            }
+            *acc = a;
+        });
     }
 }
 
@@ -499,7 +556,7 @@ mod tests {
     use crate::case::Case;
 
     #[test]
-    fn without_tension_a_kick_floors_the_density_at_rho_0() {
+    fn without_tension_the_density_step_floors_at_rho_0_and_a_kick_moves_velocities_only() {
         let case = |tension: bool| {
             let src = format!(
                 "[simulation]\ndimension = 2\ndx = 0.01\nend_time = 1.0\nfluid_dynamics = true\n\
@@ -522,6 +579,11 @@ mod tests {
                     .collect(),
             };
             fluid.kick(&mut parts, &rates, 0.5);
+            assert!(
+                parts.rho.iter().all(|&r| r == 850.0),
+                "a kick leaves densities"
+            );
+            fluid.advance_density(&mut parts, &rates, 0.5);
             for i in 0..n {
                 let expect = if i % 2 == 1 {
                     900.0

@@ -3,8 +3,8 @@
 //!
 //! Data flows one way per step: wall temperatures (held or evolving) -> pair terms (rates and
 //! cross-phase flows) -> integrate -> wall energy. When the fluid moves, a step first moves it
-//! (kick, drift, walls to their poses, neighbour list refreshed, fluid forces, kick) and then
-//! takes the energy step on the new configuration.
+//! (kick, density rates, drift, walls to their poses, cells refreshed, fluid forces, kick)
+//! and then takes the energy step on the new configuration.
 
 use rayon::prelude::*;
 
@@ -148,7 +148,8 @@ pub struct Solver {
     /// Weakly-compressible fluid dynamics, when the case switches it on.
     fluid: Option<Fluid>,
     wall_state: WallState,
-    /// Fluid rates at the current state (first same as last in the kick-drift-kick scheme).
+    /// Fluid accelerations at the current state (first same as last in the kick-drift-kick
+    /// scheme) and the last density rates.
     fluid_rates: FluidRates,
     /// Initial positions by particle id, for walls that move rigidly.
     initial_positions: Vec<[f64; 3]>,
@@ -520,10 +521,27 @@ impl Solver {
 
     /// Bytes held by particles, neighbour structures and monitors.
     pub fn bytes(&self) -> usize {
+        let w = &self.wall_state;
+        let f64s = |v: &Vec<f64>| v.capacity() * 8;
+        let vec3s = |v: &Vec<[f64; 3]>| v.capacity() * 24;
         self.parts.bytes()
-            + (self.cross.capacity() + self.temp_next.capacity()) * 8
+            + f64s(&self.cross)
+            + f64s(&self.temp_next)
             + self.cells.bytes()
             + self.conduction.bytes()
             + self.surfaces.iter().map(WallSurface::bytes).sum::<usize>()
+            + f64s(&w.pressure)
+            + f64s(&w.density)
+            + vec3s(&w.velocity)
+            + f64s(&w.volume)
+            + f64s(&w.viscosity)
+            + w.scratch_bytes()
+            + vec3s(&self.fluid_rates.accel)
+            + f64s(&self.fluid_rates.drho)
+            + vec3s(&self.initial_positions)
+            + vec3s(&self.wall_motion.accel)
+            + vec3s(&self.wall_motion.spin)
+            + vec3s(&self.shift)
+            + f64s(&self.robin_weight)
     }
 }

@@ -4,6 +4,7 @@
 use std::time::Instant;
 
 use super::{Pass, Solver};
+use crate::kernel::with_kernel;
 use crate::monitors::WallSurface;
 use crate::physics::fluid::WallMotion;
 
@@ -62,34 +63,34 @@ impl Solver {
             let t = Instant::now();
             // The pressures are computed into the particles' own field (no second copy).
             self.wall_state.pressure = std::mem::take(&mut self.parts.pressure);
-            fluid.wall_state(
+            with_kernel!(&self.kernel, k => fluid.wall_state(
                 &self.parts,
                 &self.cells,
-                &self.kernel,
+                k,
                 &self.wall_motion,
                 &mut self.wall_state,
-            );
+            ));
             self.profile.add(Pass::WallState, t);
             let t = Instant::now();
-            fluid.rates(
+            with_kernel!(&self.kernel, k => fluid.rates(
                 &self.parts,
                 &self.cells,
-                &self.kernel,
+                k,
                 &self.wall_state,
                 &mut self.fluid_rates,
-            );
+            ));
             self.parts.pressure = std::mem::take(&mut self.wall_state.pressure);
             self.profile.add(Pass::FluidRates, t);
         }
     }
 
-    /// After particles moved: re-sort by cell when the neighbour list needs it, and rebuild
+    /// After particles moved: re-sort by cell once one has moved half the skin, and rebuild
     /// what depends on positions.
     pub(super) fn rebuild_neighbours(&mut self) {
         let t = Instant::now();
         self.cells.refresh(&mut self.parts);
         self.profile.add(Pass::Sort, t);
-        // Moving particles' conduction pairs come from the neighbour list as the sweep goes
+        // Moving particles' conduction pairs come from the neighbour search as the sweep goes
         // (`MovingConduction`): nothing to build here. A moving case's wetted surfaces change
         // every step; they are built when monitors are read (`current_surfaces`), which saves
         // a neighbour pass per wall phase and step.
@@ -114,19 +115,40 @@ impl Solver {
         )
     }
 
-    /// Kick-drift-kick (velocity Verlet, second order) for the fluid particles; walls stay.
+    /// Kick-drift-kick (velocity Verlet, second order) for the fluid particles, with the
+    /// density advanced beside the positions from the half-step velocities: the pressure
+    /// that gives the second kick is that of the new positions and densities. (Half-kicking
+    /// the density with the velocity instead advances the acoustic pair (density, velocity)
+    /// by forward Euler, which only viscosity keeps stable and only at small steps.)
     pub(super) fn move_fluid(&mut self, dt: f64) {
         let Some(fluid) = &self.fluid else { return };
         let t = Instant::now();
         let half = 0.5 * dt;
         fluid.kick(&mut self.parts, &self.fluid_rates, half);
         self.profile.add(Pass::Integrate, t);
+        let t = Instant::now();
+        with_kernel!(&self.kernel, k => fluid.continuity(
+            &self.parts,
+            &self.cells,
+            k,
+            &mut self.wall_state.volume,
+            &mut self.fluid_rates,
+        ));
+        self.profile.add(Pass::Continuity, t);
+        let t = Instant::now();
+        fluid.advance_density(&mut self.parts, &self.fluid_rates, dt);
+        self.profile.add(Pass::Integrate, t);
         // Shifting from the positions at the start of the step (so a restored state, whose
         // neighbours are rebuilt from its positions, continues bit for bit).
         let shift_scale = fluid.shifting * self.case.simulation.h() * dt;
         if shift_scale > 0.0 {
             let t = Instant::now();
-            fluid.shifting_direction(&self.parts, &self.cells, &self.kernel, &mut self.shift);
+            with_kernel!(&self.kernel, k => fluid.shifting_direction(
+                &self.parts,
+                &self.cells,
+                k,
+                &mut self.shift,
+            ));
             self.profile.add(Pass::Shifting, t);
         }
         let t = Instant::now();

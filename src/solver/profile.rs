@@ -8,7 +8,8 @@ use std::time::{Duration, Instant};
 pub enum Pass {
     /// Moving fluid: half kicks, drift, walls to their poses.
     Integrate,
-
+    /// Density rates at the half-step velocities.
+    Continuity,
     /// Re-sorting particles into cells (and the check whether that is due).
     Sort,
     /// Wall pressures and no-slip velocities from the fluid around them.
@@ -26,8 +27,9 @@ pub enum Pass {
 }
 
 impl Pass {
-    pub const ALL: [Pass; 8] = [
+    pub const ALL: [Pass; 9] = [
         Pass::Integrate,
+        Pass::Continuity,
         Pass::Sort,
         Pass::WallState,
         Pass::FluidRates,
@@ -40,6 +42,7 @@ impl Pass {
     pub fn name(self) -> &'static str {
         match self {
             Pass::Integrate => "integrate",
+            Pass::Continuity => "continuity",
             Pass::Sort => "sort",
             Pass::WallState => "wall state",
             Pass::FluidRates => "fluid rates",

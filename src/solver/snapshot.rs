@@ -22,7 +22,8 @@ pub struct Kinematics {
     /// were computed with half-step velocities, so they cannot be recomputed from the rest).
     pub accel: Vec<[f64; 3]>,
     pub drho: Vec<f64>,
-    /// Positions at which the neighbour list in use was built (empty without a kept list):
+    /// Positions at which the particles were last sorted into cells (the cells the search
+    /// starts from):
     /// a restored state rebuilds the same list, so it continues bit for bit.
     pub neighbour_reference: Vec<[f64; 3]>,
 }

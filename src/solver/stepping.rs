@@ -4,7 +4,7 @@
 use std::time::Instant;
 
 use super::{Pass, Solver, SolverError, DENSITY_BOUND};
-use crate::kernel::AnyKernel;
+use crate::kernel::{with_kernel, AnyKernel};
 use crate::limits;
 use crate::physics::energy::MovingConduction;
 use crate::Num;
@@ -124,15 +124,22 @@ impl Solver {
 
     /// One sweep of the energy equation from the current temperatures: `temp_rate`, `cross`
     /// and the forward-Euler temperatures after `dt` in `temp_next`. A case at rest uses its
-    /// stored pair list, a moving case the neighbour list.
+    /// stored pair list, a moving case the neighbour search.
     pub(super) fn conduction_sweep(&mut self, dt: f64) {
         if self.is_moving() {
             // The sweep reads the solver and writes these three: take them out meanwhile.
             let mut rate = std::mem::take(&mut self.parts.temp_rate);
             let mut cross = std::mem::take(&mut self.cross);
             let mut next = std::mem::take(&mut self.temp_next);
-            self.moving_conduction()
-                .sweep(&self.source_rate, dt, &mut rate, &mut cross, &mut next);
+            let (eta2, scale) = (self.case.simulation.eta2(), self.scale);
+            with_kernel!(&self.kernel, k => MovingConduction {
+                parts: &self.parts,
+                cells: &self.cells,
+                kernel: k,
+                eta2,
+                scale,
+            }
+            .sweep(&self.source_rate, dt, &mut rate, &mut cross, &mut next));
             (self.parts.temp_rate, self.cross, self.temp_next) = (rate, cross, next);
         } else {
             self.conduction.sweep(

@@ -1,0 +1,54 @@
+#!/usr/bin/env python3
+"""Cost per particle-step of the moving fluid from 1e5 to 2e6 particles: DualSPHysics' dam
+break (benches/cases/dambreak_dualsphysics.toml) at smaller spacings, walls kept 3 layers
+thick, each timed by `sph-thermal bench --steps N` (1 and all threads).
+
+    python3 scripts/bench_scaling.py [--steps 3] [--tool target/release/sph-thermal]
+"""
+import argparse
+import pathlib
+import re
+import subprocess
+import tempfile
+
+BASE = pathlib.Path(__file__).resolve().parent.parent / "benches/cases/dambreak_dualsphysics.toml"
+# Spacings for about 1e5, 2.6e5 (the case itself), 1e6 and 2e6 particles.
+SPACINGS = [0.0116, 0.0085, 0.00536, 0.0043]
+
+
+def variant(dp: float) -> str:
+    """The case at spacing dp: geometry as drawn, walls and domain margins 3 dp thick."""
+    text = BASE.read_text()
+    w = 3 * dp
+    text = re.sub(r"^dx = .*$", f"dx = {dp}", text, flags=re.M)
+    text = re.sub(r'^directory = .*$', 'directory = "out"', text, flags=re.M)
+    # The drawn wall thickness (0.0255 m = 3 x 0.0085) becomes 3 dp.
+    text = text.replace("0.0255", repr(w)).replace("1.6255", repr(1.6 + w))
+    text = text.replace("0.6955", repr(0.67 + w)).replace("0.4675", repr(0.4 + 2.5 * w))
+    return text
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--steps", type=int, default=3)
+    ap.add_argument("--tool", default="target/release/sph-thermal")
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        rows = []
+        for dp in SPACINGS:
+            case = pathlib.Path(tmp) / f"dambreak_dp{dp}.toml"
+            case.write_text(variant(dp))
+            out = subprocess.run([args.tool, "bench", "--steps", str(args.steps), str(case)],
+                                 check=True, capture_output=True, text=True).stdout
+            print(out, end="", flush=True)
+            for line in out.splitlines()[1:]:
+                f = line.split()
+                if f and f[0].startswith("dambreak_dp"):
+                    rows.append((dp, int(f[1]), int(f[2]), float(f[8])))
+        print("\ndp [m]   threads  particles  ns per particle-step")
+        for dp, threads, n, rate in rows:
+            print(f"{dp:<8} {threads:>7} {n:>10} {1e9 / rate:>12.0f}")
+
+
+if __name__ == "__main__":
+    main()
