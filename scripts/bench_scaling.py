@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Cost per particle-step of the moving fluid from 1e5 to 2e6 particles: DualSPHysics' dam
+"""Cost per particle-step of the moving fluid from 1e5 to 1.5e6 particles: DualSPHysics' dam
 break (benches/cases/dambreak_dualsphysics.toml) at smaller spacings, walls kept 3 layers
 thick, each timed by `sph-thermal bench --steps N` (1 and all threads).
 
@@ -12,7 +12,7 @@ import subprocess
 import tempfile
 
 BASE = pathlib.Path(__file__).resolve().parent.parent / "benches/cases/dambreak_dualsphysics.toml"
-# Spacings for about 1e5, 2.6e5 (the case itself), 1e6 and 2e6 particles.
+# Spacings for about 1.2e5, 2.6e5 (the case itself), 8.7e5 and 1.5e6 particles.
 SPACINGS = [0.0116, 0.0085, 0.00536, 0.0043]
 
 
