@@ -110,9 +110,9 @@ impl CellList {
         let mut length = [0.0; 3];
         for a in 0..dim {
             length[a] = domain.length(a);
-            // Cells of half a kept list's reach: the 5^d block around a particle covers
-            // (2.5 r)^d instead of the (3 r)^d of 3^d cells of one radius, 42 % fewer
-            // candidates in 3D.
+            // Cells of 1 / SUB of the reach: with SUB = 3 the 7^d block around a particle
+            // covers (2.33 r)^d instead of the (3 r)^d of 3^d cells of one radius, half the
+            // candidates in 3D (SUB = 2 timed the same on the dam break).
             let cells = (length[a] * SUB as f64 / list_radius(radius))
                 .floor()
                 .max(1.0) as usize;
@@ -190,8 +190,8 @@ impl CellList {
     }
 
     /// Sorts the particles by cell (so a cell's particles are contiguous and neighbours are
-    /// close in memory) and records where each cell starts; with a kept list, also builds the
-    /// list and records the positions it was built at.
+    /// close in memory) and records where each cell starts; when tracking motion, also the
+    /// positions it binned them at and which particles meet another phase.
     pub fn sort(&mut self, parts: &mut Particles) {
         let dense = self.grid_cells() <= (DENSE_CELLS_PER_PARTICLE * parts.len() + 4096) as f64;
         self.sort_as(parts, dense);

@@ -13,7 +13,8 @@ impl Solver {
         self.energy_steps
     }
 
-    /// Neighbour re-sorts so far (a moving case re-sorts when its kept list runs out).
+    /// Neighbour re-sorts so far (a moving case re-sorts once a particle has moved half the
+    /// cells' skin).
     pub fn neighbour_sorts(&self) -> u64 {
         self.cells.sorts()
     }
