@@ -42,7 +42,7 @@ enum Cells {
 }
 
 /// How far the cells reach: the radius plus the skin.
-fn list_radius(radius: f64) -> f64 {
+fn cell_reach(radius: f64) -> f64 {
     radius * (1.0 + SKIN)
 }
 
@@ -113,7 +113,7 @@ impl CellList {
             // Cells of 1 / SUB of the reach: with SUB = 3 the 7^d block around a particle
             // covers (2.33 r)^d instead of the (3 r)^d of 3^d cells of one radius, half the
             // candidates in 3D (SUB = 2 timed the same on the dam break).
-            let cells = (length[a] * SUB as f64 / list_radius(radius))
+            let cells = (length[a] * SUB as f64 / cell_reach(radius))
                 .floor()
                 .max(1.0) as usize;
             n[a] = cells;
@@ -325,7 +325,7 @@ impl CellList {
 
     /// Which particles have another phase within the radius plus the skin.
     fn find_mixed(&mut self, parts: &Particles) {
-        let reach = list_radius(self.radius);
+        let reach = cell_reach(self.radius);
         let mut mixed = std::mem::take(&mut self.mixed);
         mixed.clear();
         mixed.resize(parts.len(), false);
@@ -677,7 +677,7 @@ mod tests {
         assert!((0..parts.len()).all(|i| cells.meets_other_phases(i)));
         cells.track_motion(true);
         cells.sort(&mut parts);
-        let reach = list_radius(radius);
+        let reach = cell_reach(radius);
         for i in 0..parts.len() {
             let brute = (0..parts.len()).any(|j| {
                 let d = cells.displacement(parts.position(i), parts.position(j));

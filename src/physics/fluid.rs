@@ -386,6 +386,28 @@ impl Fluid {
         }
     }
 
+    /// Calls `f(j, r_ij, g)` for each neighbour `j` of particle `i` with a non-zero kernel
+    /// gradient `grad_i W_ij = g r_ij` (`g = dW/dr / |r_ij|`; coincident particles skipped):
+    /// the pair loop of continuity and of the forces.
+    #[inline]
+    fn for_each_gradient(
+        parts: &Particles,
+        cells: &CellList,
+        kernel: &(impl Kernel + ?Sized),
+        i: usize,
+        mut f: impl FnMut(usize, [f64; 3], f64, f64),
+    ) {
+        cells.for_each_neighbour(parts, i, |j, r, r2| {
+            if r2 == 0.0 {
+                return;
+            }
+            let g = kernel.dw_dr_over_r(r2.sqrt());
+            if g != 0.0 {
+                f(j, r, r2, g);
+            }
+        });
+    }
+
     /// Density rate of every fluid particle (zero for walls) from continuity with density
     /// diffusion, at the particles' current positions, densities and velocities; `volume`
     /// gets every particle's m / rho on the way (walls: their lattice volume).
@@ -416,14 +438,7 @@ impl Fluid {
             let rho0 = self.rho0[pi_phase];
             let rho0_over_b = rho0 / self.b[pi_phase];
             let mut d = 0.0;
-            cells.for_each_neighbour(parts, i, |j, r, r2| {
-                if r2 == 0.0 {
-                    return;
-                }
-                let g = kernel.dw_dr_over_r(r2.sqrt());
-                if g == 0.0 {
-                    return;
-                }
+            Self::for_each_gradient(parts, cells, kernel, i, |j, r, _, g| {
                 let vol_j = volume[j];
                 let v_j = parts.velocity(j);
                 // rho_i sum V_j (v_i - v_j) . grad W (walls with their own velocity).
@@ -504,15 +519,7 @@ impl Fluid {
             let v_i = parts.velocity(i);
             let mu_i = wall.viscosity[i];
             let mut a = [0.0; 3];
-            cells.for_each_neighbour(parts, i, |j, r, r2| {
-                if r2 == 0.0 {
-                    return;
-                }
-                // grad_i W_ij = (dW/dr / |r_ij|) r_ij
-                let g = kernel.dw_dr_over_r(r2.sqrt());
-                if g == 0.0 {
-                    return;
-                }
+            Self::for_each_gradient(parts, cells, kernel, i, |j, r, r2, g| {
                 let grad = [g * r[0], g * r[1], g * r[2]];
                 let j_fluid = self.is_fluid(parts.phase[j]);
                 let vol_j = wall.volume[j];

@@ -194,9 +194,9 @@ impl Solver {
     }
 
     /// Stable step now: the thermal bound, and with moving fluid the acoustic, viscous and
-    /// body-force bounds at the current velocities and accelerations.
+    /// body-force bounds at the current velocities and accelerations. (The step loops call it
+    /// through `next_step`, which times it.)
     pub fn stable_step(&self) -> f64 {
-        // (Timed as the step bound by `next_step`, which the step loops call.)
         match &self.fluid {
             Some(f) => self.dt_max.min(f.time_step(&self.parts, &self.fluid_rates)),
             None => self.dt_max,

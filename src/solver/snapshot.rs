@@ -18,13 +18,15 @@ pub struct Kinematics {
     pub vz: Vec<f64>,
     pub rho: Vec<f64>,
     pub pressure: Vec<f64>,
-    /// The fluid rates of the last force evaluation, which the next step starts from (they
+    /// The accelerations of the last force evaluation, which the next step starts from (they
     /// were computed with half-step velocities, so they cannot be recomputed from the rest).
     pub accel: Vec<[f64; 3]>,
+    /// The last density rates. A step computes its own before it uses them, so these only
+    /// keep the state format (version 3) as it was.
     pub drho: Vec<f64>,
-    /// Positions at which the particles were last sorted into cells (the cells the search
-    /// starts from):
-    /// a restored state rebuilds the same list, so it continues bit for bit.
+    /// Positions at which the particles were last sorted into cells: a restored state sorts
+    /// them into the same cells, so the search finds the same neighbours in the same order
+    /// and the run continues bit for bit.
     pub neighbour_reference: Vec<[f64; 3]>,
 }
 
