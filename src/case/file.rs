@@ -186,6 +186,7 @@ pub enum ShapeKind {
     Cylinder,
     Sphere,
     Csv,
+    Stl,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
@@ -222,4 +223,52 @@ pub struct RegionFile {
     pub shell: Option<Spanned<i64>>,
     #[serde(default)]
     pub temp_init: Option<Spanned<String>>,
+    /// STL regions: units and placement (`translate`, then `rotate`), and how the surface is
+    /// filled.
+    #[serde(default)]
+    pub units: Option<Spanned<UnitsFile>>,
+    #[serde(default)]
+    pub translate: Option<Spanned<Vec<f64>>>,
+    #[serde(default)]
+    pub rotate: Option<Spanned<RotateFile>>,
+    #[serde(default)]
+    pub fill: Option<Spanned<FillKind>>,
+    #[serde(default)]
+    pub layers: Option<Spanned<i64>>,
+    #[serde(default)]
+    pub side: Option<Spanned<SideKind>>,
+}
+
+/// `"m"`, `"mm"`, or metres per file unit.
+#[derive(Debug, Deserialize)]
+#[serde(untagged)]
+pub enum UnitsFile {
+    Name(String),
+    Factor(f64),
+}
+
+/// `{ axis = [x, y, z], degrees = a }` or `{ matrix = [[..], [..], [..]] }`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RotateFile {
+    #[serde(default)]
+    pub axis: Option<Vec<f64>>,
+    #[serde(default)]
+    pub degrees: Option<f64>,
+    #[serde(default)]
+    pub matrix: Option<Vec<Vec<f64>>>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FillKind {
+    Solid,
+    Shell,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SideKind {
+    Inside,
+    Outside,
 }

@@ -436,6 +436,12 @@ pub enum Shape {
     Csv {
         path: PathBuf,
     },
+    /// The inside of a closed STL surface (3D), placed; with `outside` the region lies outside
+    /// it instead (its `shell` layers around the surface).
+    Stl {
+        mesh: crate::geometry::stl::SharedMesh,
+        outside: bool,
+    },
 }
 
 impl Shape {
@@ -445,6 +451,7 @@ impl Shape {
             Shape::Cylinder { .. } => "cylinder",
             Shape::Sphere { .. } => "sphere",
             Shape::Csv { .. } => "csv",
+            Shape::Stl { .. } => "stl",
         }
     }
 }

@@ -11,6 +11,9 @@ use super::{Axis, Case, Domain, Expr, Field, Output, Phase, PhaseKind, Region, S
 use crate::limits::{self, Limits, Range};
 use crate::Num;
 
+mod stl;
+use stl::stl_region;
+
 type Result<T> = std::result::Result<T, CaseError>;
 
 fn span<T>(s: &Spanned<T>) -> Option<std::ops::Range<usize>> {
@@ -140,6 +143,8 @@ struct Context<'a> {
     files: Vec<super::FileRef>,
     locations: Vec<(String, super::Location)>,
     src: &'a str,
+    /// The case's budgets (what loading a mesh may allocate).
+    limits: Limits,
 }
 
 impl Context<'_> {
@@ -245,6 +250,7 @@ pub(super) fn validate(
         files: Vec::new(),
         locations: Vec::new(),
         src,
+        limits: Limits::default(),
     };
     let s = &raw.simulation;
     ctx.locate("simulation.dx", s.dx.span());
@@ -253,6 +259,7 @@ pub(super) fn validate(
         ctx.locate("simulation.sound_speed", v.span());
     }
     let limits = validate_limits(&r, raw.limits.as_ref())?;
+    ctx.limits = limits;
     let s = &raw.simulation;
 
     let dimension = match *s.dimension.get_ref() {
@@ -964,17 +971,35 @@ fn validate_region(
         ShapeKind::Cylinder => "cylinder",
         ShapeKind::Sphere => "sphere",
         ShapeKind::Csv => "csv",
+        ShapeKind::Stl => "stl",
     };
+    if g.shape == ShapeKind::Stl && dim == 2 {
+        return Err(r.at(
+            Some(reg.span()),
+            key("shape"),
+            "\"stl\" is a closed surface in 3D: a 2D case cannot use it (use box, cylinder, \
+             sphere or csv)",
+        ));
+    }
 
     // Which keys each shape takes; any other present key is an error that says so.
     let allowed: &[&str] = match g.shape {
-        ShapeKind::Box => &["lo", "hi"],
-        ShapeKind::Cylinder if dim == 3 => &["center", "radius", "axis", "length"],
-        ShapeKind::Cylinder => &["center", "radius"],
-        ShapeKind::Sphere => &["center", "radius"],
+        ShapeKind::Box => &["lo", "hi", "shell"],
+        ShapeKind::Cylinder if dim == 3 => &["center", "radius", "axis", "length", "shell"],
+        ShapeKind::Cylinder => &["center", "radius", "shell"],
+        ShapeKind::Sphere => &["center", "radius", "shell"],
         ShapeKind::Csv => &["file"],
+        ShapeKind::Stl => &[
+            "file",
+            "units",
+            "translate",
+            "rotate",
+            "fill",
+            "layers",
+            "side",
+        ],
     };
-    let present: [(&str, Option<std::ops::Range<usize>>); 7] = [
+    let present: [(&str, Option<std::ops::Range<usize>>); 14] = [
         ("lo", g.lo.as_ref().map(|v| v.span())),
         ("hi", g.hi.as_ref().map(|v| v.span())),
         ("center", g.center.as_ref().map(|v| v.span())),
@@ -982,6 +1007,13 @@ fn validate_region(
         ("axis", g.axis.as_ref().map(|v| v.span())),
         ("length", g.length.as_ref().map(|v| v.span())),
         ("file", g.file.as_ref().map(|v| v.span())),
+        ("units", g.units.as_ref().map(|v| v.span())),
+        ("translate", g.translate.as_ref().map(|v| v.span())),
+        ("rotate", g.rotate.as_ref().map(|v| v.span())),
+        ("fill", g.fill.as_ref().map(|v| v.span())),
+        ("layers", g.layers.as_ref().map(|v| v.span())),
+        ("side", g.side.as_ref().map(|v| v.span())),
+        ("shell", g.shell.as_ref().map(|v| v.span())),
     ];
     for (k, sp) in &present {
         if sp.is_some() && !allowed.contains(k) {
@@ -1032,7 +1064,13 @@ fn validate_region(
         (None, _) => return Err(need("phase")),
     };
 
+    let mut stl_layers = None;
     let shape = match g.shape {
+        ShapeKind::Stl => {
+            let (shape, layers) = stl_region(r, ctx, g, i)?;
+            stl_layers = layers;
+            shape
+        }
         ShapeKind::Box => {
             let lo = r.vector(g.lo.as_ref().ok_or_else(|| need("lo"))?, &key("lo"), dim)?;
             let hi_s = g.hi.as_ref().ok_or_else(|| need("hi"))?;
@@ -1103,9 +1141,7 @@ fn validate_region(
     };
 
     let shell = match &g.shell {
-        Some(n) if g.shape == ShapeKind::Csv => {
-            return Err(r.at(span(n), key("shell"), "is not used with shape \"csv\""))
-        }
+        None if g.shape == ShapeKind::Stl => stl_layers,
         Some(n) => {
             let layers = *n.get_ref();
             if !(1..=64).contains(&layers) {
@@ -1143,6 +1179,33 @@ fn validate_region(
         }
         None => None,
     };
+
+    if let Shape::Stl { mesh, outside } = &shape {
+        // A surface beyond the domain loses particles silently: a unit or placement mistake.
+        let tol = 1e-9
+            * (1.0
+                + mesh
+                    .hi
+                    .iter()
+                    .chain(&mesh.lo)
+                    .fold(0.0f64, |m, x| m.max(x.abs())));
+        if (0..3).any(|a| mesh.lo[a] < domain.lo[a] - tol || mesh.hi[a] > domain.hi[a] + tol) {
+            return Err(r.at(
+                span(g.file.as_ref().expect("stl regions have a file")),
+                key("file"),
+                format!(
+                    "{}: the placed mesh spans {} to {}, outside the domain {} to {} (check \
+                     `units`, `translate` and `rotate`)",
+                    mesh.file.display(),
+                    crate::geometry::stl::point(mesh.lo),
+                    crate::geometry::stl::point(mesh.hi),
+                    crate::geometry::stl::point(domain.lo),
+                    crate::geometry::stl::point(domain.hi)
+                ),
+            ));
+        }
+        let _ = outside;
+    }
 
     // A region entirely outside the domain is always a mistake.
     if let Shape::Box { lo, hi } = &shape {

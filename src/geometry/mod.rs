@@ -5,6 +5,8 @@
 //! CSV particles are taken as given.
 
 mod csv_particles;
+mod fill;
+pub mod stl;
 
 use std::collections::HashMap;
 
@@ -50,8 +52,30 @@ fn depth(shape: &Shape, p: [f64; 3], dim: usize, skip: [bool; 3]) -> Option<f64>
             let r2: f64 = (0..dim).map(|a| (p[a] - center[a]).powi(2)).sum();
             Some(radius - r2.sqrt())
         }
+        Shape::Stl { mesh, outside } => {
+            let d = mesh.signed_distance(p);
+            Some(if *outside { -d } else { d })
+        }
         Shape::Csv { .. } => None,
     }
+}
+
+/// Axis-aligned bounding box of a region: its shape's, and for layers outside an STL surface
+/// that box grown by their thickness.
+fn region_bounds(
+    region: &crate::case::Region,
+    dim: usize,
+    dx: f64,
+) -> Option<([f64; 3], [f64; 3])> {
+    let (mut lo, mut hi) = bounds(&region.shape, dim)?;
+    if let Shape::Stl { outside: true, .. } = region.shape {
+        let t = region.shell.unwrap_or(0) as f64 * dx;
+        for a in 0..dim {
+            lo[a] -= t;
+            hi[a] += t;
+        }
+    }
+    Some((lo, hi))
 }
 
 /// Axis-aligned bounding box of a shape.
@@ -86,6 +110,7 @@ fn bounds(shape: &Shape, dim: usize) -> Option<([f64; 3], [f64; 3])> {
             }
             Some((lo, hi))
         }
+        Shape::Stl { mesh, .. } => Some((mesh.lo, mesh.hi)),
         Shape::Csv { .. } => None,
     }
 }
@@ -155,6 +180,13 @@ fn shape_points(shape: &Shape, shell: Option<u32>, case: &Case) -> f64 {
             };
             ball(radius) - ball((radius - t).max(0.0))
         }
+        // A surface's layers: about its area times their thickness (the volume between the
+        // surface and its offset, exact for a flat face; corners add the ball term outside).
+        Shape::Stl { ref mesh, outside } => match (outside, shell) {
+            (false, None) => mesh.volume,
+            (false, Some(_)) => mesh.volume.min(mesh.area * t),
+            (true, _) => mesh.area * t + 4.0 / 3.0 * pi * t.powi(3),
+        },
         Shape::Csv { .. } => 0.0,
     };
     volume / dx.powi(dim)
@@ -197,7 +229,8 @@ pub fn estimate(case: &Case) -> Result<Estimate, CaseError> {
                 visits += n;
             }
             shape => {
-                let (lo, hi) = bounds(shape, dim).expect("lattice shapes have bounds");
+                let (lo, hi) =
+                    region_bounds(region, dim, sim.dx).expect("lattice shapes have bounds");
                 let boxed = lattice_points(lo, hi, case);
                 particles += shape_points(shape, region.shell, case).min(boxed);
                 visits += boxed;
@@ -346,7 +379,7 @@ pub fn generate(case: &Case) -> Result<Particles, CaseError> {
         .map_err(|_| out_of_memory("the lattice", estimate.particles))?;
     let max_particles = case.limits.max_particles as usize;
     for (ri, region) in case.regions.iter().enumerate() {
-        let Some((blo, bhi)) = bounds(&region.shape, dim) else {
+        let Some((blo, bhi)) = region_bounds(region, dim, dx) else {
             continue;
         };
         // Axes the shape spans periodically: no faces there (see `depth`).
@@ -378,18 +411,36 @@ pub fn generate(case: &Case) -> Result<Particles, CaseError> {
         }
         let shell = region.shell.map(|l| l as f64 * dx);
         let before = claims.len();
-        for k in range[2].0..range[2].1 {
-            for j in range[1].0..range[1].1 {
-                for i in range[0].0..range[0].1 {
-                    let p = lattice_point([i, j, k]);
-                    let d = depth(&region.shape, p, dim, skip).expect("lattice shapes have depth");
-                    // A point on the surface (within round-off) counts as inside.
-                    let tol = 1e-9 * dx;
-                    let inside = d > -tol;
-                    let in_shell = shell.is_none_or(|s| d < s - tol);
-                    if inside && in_shell {
-                        let idx = i as u64 + n[0] as u64 * (j as u64 + n[1] as u64 * k as u64);
-                        claims.push((idx, ri as u32));
+        // A point on the surface (within round-off) counts as inside.
+        let tol = 1e-9 * dx;
+        if let Shape::Stl { .. } = region.shape {
+            // A distance to a mesh costs a tree search: whole blocks of the lattice are
+            // decided from their centre's distance (see `fill`).
+            let lattice = fill::Lattice {
+                n,
+                range,
+                dx,
+                lo: dom.lo,
+            };
+            let depth = |p| depth(&region.shape, p, dim, skip).expect("lattice shapes have depth");
+            let found = lattice.fill(&depth, -tol, shell.map_or(f64::INFINITY, |s| s - tol));
+            claims
+                .try_reserve(found.len())
+                .map_err(|_| out_of_memory("the lattice", found.len() as f64))?;
+            claims.extend(found.into_iter().map(|idx| (idx, ri as u32)));
+        } else {
+            for k in range[2].0..range[2].1 {
+                for j in range[1].0..range[1].1 {
+                    for i in range[0].0..range[0].1 {
+                        let p = lattice_point([i, j, k]);
+                        let d =
+                            depth(&region.shape, p, dim, skip).expect("lattice shapes have depth");
+                        let inside = d > -tol;
+                        let in_shell = shell.is_none_or(|s| d < s - tol);
+                        if inside && in_shell {
+                            let idx = i as u64 + n[0] as u64 * (j as u64 + n[1] as u64 * k as u64);
+                            claims.push((idx, ri as u32));
+                        }
                     }
                 }
             }

@@ -4,6 +4,7 @@
 use std::path::Path;
 
 pub mod fmi;
+pub mod meshes;
 
 use sph_thermal::{Case, Solver};
 

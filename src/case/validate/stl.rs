@@ -1,0 +1,168 @@
+//! The keys of STL regions and surface outputs: the file, its units and placement, and how a
+//! region fills the surface. The mesh is read and checked here, so `check` reports a bad
+//! mesh before anything is built.
+
+use std::sync::Arc;
+
+use toml::Spanned;
+
+use super::{referenced_file, span, Context, Result};
+use crate::case::error::Reporter;
+use crate::case::file::{FillKind, RegionFile, RotateFile, SideKind, UnitsFile};
+use crate::case::Shape;
+use crate::geometry::stl::{Mesh, Placement, SharedMesh};
+
+/// `units`, `translate`, `rotate` of the table at `key` (`region[2]`, `surface_output[0]`).
+pub(super) fn placement(
+    r: &Reporter,
+    key: &str,
+    units: Option<&Spanned<UnitsFile>>,
+    translate: Option<&Spanned<Vec<f64>>>,
+    rotate: Option<&Spanned<RotateFile>>,
+) -> Result<Placement> {
+    let mut p = Placement::default();
+    if let Some(u) = units {
+        p.scale = match u.get_ref() {
+            UnitsFile::Name(n) if n == "m" => 1.0,
+            UnitsFile::Name(n) if n == "mm" => 1e-3,
+            UnitsFile::Factor(f) if f.is_finite() && *f > 0.0 => *f,
+            other => {
+                return Err(r.at(
+                    span(u),
+                    format!("{key}.units"),
+                    format!(
+                        "{} is not a unit: expected \"m\", \"mm\" or a positive number of \
+                         metres per file unit",
+                        match other {
+                            UnitsFile::Name(n) => format!("{n:?}"),
+                            UnitsFile::Factor(f) => crate::Num(*f).to_string(),
+                        }
+                    ),
+                ))
+            }
+        };
+    }
+    if let Some(t) = translate {
+        p.translate = r.vector(t, &format!("{key}.translate"), 3)?;
+    }
+    if let Some(rot) = rotate {
+        let k = format!("{key}.rotate");
+        let g = rot.get_ref();
+        p.rotation =
+            match (&g.axis, g.degrees, &g.matrix) {
+                (Some(axis), Some(deg), None) => {
+                    let a: Option<[f64; 3]> = axis.as_slice().try_into().ok();
+                    a.and_then(|a| Placement::axis_angle(a, deg))
+                        .ok_or_else(|| {
+                            r.at(
+                                span(rot),
+                                &k,
+                                format!(
+                                    "axis {axis:?} by {} degrees is not a rotation: expected a \
+                             non-zero axis of 3 finite numbers and a finite angle",
+                                    crate::Num(deg)
+                                ),
+                            )
+                        })?
+                }
+                (None, None, Some(m)) => {
+                    let rows: Option<[[f64; 3]; 3]> = (m.len() == 3)
+                        .then(|| {
+                            let row =
+                                |i: usize| -> Option<[f64; 3]> { m[i].as_slice().try_into().ok() };
+                            Some([row(0)?, row(1)?, row(2)?])
+                        })
+                        .flatten();
+                    let rows = rows
+                        .ok_or_else(|| r.at(span(rot), &k, "matrix must be 3 rows of 3 numbers"))?;
+                    Placement::matrix(rows).map_err(|m| r.at(span(rot), &k, m))?
+                }
+                _ => return Err(r.at(
+                    span(rot),
+                    &k,
+                    "expected { axis = [x, y, z], degrees = angle } or { matrix = [[..], [..], \
+                     [..]] } (rows of a rotation matrix)",
+                )),
+            };
+    }
+    Ok(p)
+}
+
+/// Reads, places and checks the mesh of `file` (key `key.file`).
+pub(super) fn mesh(
+    r: &Reporter,
+    ctx: &mut Context,
+    file: &Spanned<String>,
+    key: &str,
+    placement: &Placement,
+) -> Result<SharedMesh> {
+    let file_key = format!("{key}.file");
+    let path = referenced_file(r, ctx, file, file_key.clone())?;
+    let mesh = Mesh::load(&path, placement, ctx.limits.max_bytes as f64)
+        .map_err(|m| r.at(span(file), &file_key, format!("{}: {m}", path.display())))?;
+    Ok(SharedMesh(Arc::new(mesh)))
+}
+
+/// An STL region's shape and its layers (`None`: solid).
+pub(super) fn stl_region(
+    r: &Reporter,
+    ctx: &mut Context,
+    g: &RegionFile,
+    i: usize,
+) -> Result<(Shape, Option<u32>)> {
+    let key = format!("region[{i}]");
+    let file = g.file.as_ref().ok_or_else(|| {
+        r.at(
+            None,
+            format!("{key}.file"),
+            "missing: shape \"stl\" needs `file` (an STL file, binary or ASCII, relative to the case)",
+        )
+    })?;
+    let placement = placement(
+        r,
+        &key,
+        g.units.as_ref(),
+        g.translate.as_ref(),
+        g.rotate.as_ref(),
+    )?;
+    let fill = g.fill.as_ref().map_or(FillKind::Solid, |f| *f.get_ref());
+    let outside = g
+        .side
+        .as_ref()
+        .is_some_and(|s| *s.get_ref() == SideKind::Outside);
+    let layers = match (&g.layers, fill, outside) {
+        (Some(n), _, _) if fill == FillKind::Solid && !outside => {
+            return Err(r.at(
+                span(n),
+                format!("{key}.layers"),
+                "is only used with fill = \"shell\" or side = \"outside\" (a solid fill takes \
+                 every lattice point inside)",
+            ))
+        }
+        (Some(n), _, _) => {
+            let l = *n.get_ref();
+            if !(1..=64).contains(&l) {
+                return Err(r.at(
+                    span(n),
+                    format!("{key}.layers"),
+                    format!(
+                        "{l} is not allowed: expected a number of particle layers from 1 to 64"
+                    ),
+                ));
+            }
+            Some(l as u32)
+        }
+        (None, FillKind::Shell, _) | (None, _, true) => {
+            let at = g.fill.as_ref().map(|f| f.span());
+            return Err(r.at(
+                at.or(g.side.as_ref().map(|s| s.span())),
+                format!("{key}.layers"),
+                "missing: a shell (fill = \"shell\", or side = \"outside\") needs `layers`, its \
+                 thickness in particle spacings",
+            ));
+        }
+        (None, FillKind::Solid, false) => None,
+    };
+    let mesh = mesh(r, ctx, file, &key, &placement)?;
+    Ok((Shape::Stl { mesh, outside }, layers))
+}
