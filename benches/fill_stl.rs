@@ -2,6 +2,7 @@
 //! Prints, per mesh: triangles, lattice points in the mesh's box, particles, and the seconds
 //! to load and check the mesh (with its search tree) and to fill the lattice.
 
+#[allow(dead_code)]
 #[path = "../tests/common/meshes.rs"]
 mod meshes;
 

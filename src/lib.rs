@@ -20,6 +20,7 @@ pub mod particles;
 pub mod physics;
 pub mod run;
 pub mod solver;
+pub mod surface_map;
 
 pub use case::{Case, CaseError};
 

@@ -4,6 +4,7 @@ use std::path::{Path, PathBuf};
 
 use crate::monitors::Monitors;
 use crate::output::monitor_csv::MonitorCsv;
+use crate::output::surface::SurfaceWriter;
 use crate::output::vtk::{write_vtu, Series};
 use crate::solver::{Solver, SolverError};
 
@@ -30,6 +31,8 @@ pub enum RunError {
 pub struct Plan {
     pub monitor_times: Vec<f64>,
     pub vtk_times: Vec<f64>,
+    /// Per surface map (`[[surface_output]]`), its output times.
+    pub surface_times: Vec<Vec<f64>>,
     /// Every output time after the start, in order (each an `advance_to` target).
     pub events: Vec<f64>,
 }
@@ -41,7 +44,17 @@ pub fn plan(solver: &Solver) -> Result<Plan, RunError> {
     let (start, end) = (case.simulation.start_time, case.simulation.end_time);
     let monitor_times = schedule(start, end, Some(case.output.monitor_interval));
     let vtk_times = schedule(start, end, case.output.vtk_interval);
-    let mut events: Vec<f64> = monitor_times.iter().chain(&vtk_times).copied().collect();
+    let surface_times: Vec<Vec<f64>> = case
+        .surface_outputs
+        .iter()
+        .map(|o| schedule(start, end, Some(o.interval)))
+        .collect();
+    let mut events: Vec<f64> = monitor_times
+        .iter()
+        .chain(&vtk_times)
+        .chain(surface_times.iter().flatten())
+        .copied()
+        .collect();
     events.sort_by(f64::total_cmp);
     events.dedup();
     let longest = events.windows(2).map(|w| w[1] - w[0]).fold(0.0, f64::max);
@@ -61,6 +74,7 @@ pub fn plan(solver: &Solver) -> Result<Plan, RunError> {
     Ok(Plan {
         monitor_times,
         vtk_times,
+        surface_times,
         events,
     })
 }
@@ -69,6 +83,8 @@ pub fn plan(solver: &Solver) -> Result<Plan, RunError> {
 pub struct RunSummary {
     pub steps: u64,
     pub vtk_files: usize,
+    /// Surface map files written (`.vtp` and `.csv`).
+    pub surface_files: usize,
     pub final_monitors: Monitors,
     pub output_dir: PathBuf,
 }
@@ -98,6 +114,7 @@ pub fn run(
     let Plan {
         monitor_times,
         vtk_times,
+        surface_times,
         events,
     } = plan(solver)?;
     // Monitors are checked before they are written: the CSV never holds inf or NaN.
@@ -132,6 +149,24 @@ pub fn run(
         Ok(())
     };
     write_vtk(solver, &mut series)?;
+    let mut surfaces =
+        SurfaceWriter::new(out_dir, case.surface_outputs.iter().map(|o| o.name.clone()));
+    let mut write_maps = |solver: &Solver, t: f64| -> Result<(), RunError> {
+        let due: Vec<usize> = (0..surface_times.len())
+            .filter(|&k| surface_times[k].contains(&t))
+            .collect();
+        if due.is_empty() {
+            return Ok(());
+        }
+        let frames = solver.surface_maps();
+        for k in due {
+            surfaces
+                .write(out_dir, &frames, k, solver.time())
+                .map_err(io)?;
+        }
+        Ok(())
+    };
+    write_maps(solver, case.simulation.start_time)?;
 
     let mut steps = 0;
     for &t in &events {
@@ -142,11 +177,14 @@ pub fn run(
         if vtk_times.contains(&t) {
             write_vtk(solver, &mut series)?;
         }
+        write_maps(solver, t)?;
         progress(t);
     }
+    let surface_files = surfaces.written();
     Ok(RunSummary {
         steps,
         vtk_files,
+        surface_files,
         final_monitors: checked(solver)?,
         output_dir: out_dir.to_path_buf(),
     })

@@ -19,6 +19,28 @@ pub struct CaseFile {
     pub regions: Vec<Spanned<RegionFile>>,
     #[serde(default)]
     pub limits: Option<LimitsFile>,
+    #[serde(default, rename = "surface_output")]
+    pub surface_outputs: Vec<Spanned<SurfaceOutputFile>>,
+}
+
+/// `[[surface_output]]`: a heat-transfer map of a wall on an STL surface.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SurfaceOutputFile {
+    pub phase: Spanned<String>,
+    #[serde(default)]
+    pub file: Option<Spanned<String>>,
+    #[serde(default)]
+    pub units: Option<Spanned<UnitsFile>>,
+    #[serde(default)]
+    pub translate: Option<Spanned<Vec<f64>>>,
+    #[serde(default)]
+    pub rotate: Option<Spanned<RotateFile>>,
+    #[serde(default)]
+    pub name: Option<Spanned<String>>,
+    pub interval: Spanned<f64>,
+    #[serde(default)]
+    pub average: Option<Spanned<Vec<f64>>>,
 }
 
 /// `[limits]`: resource budgets (crate::limits), each optional.

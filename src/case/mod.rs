@@ -486,6 +486,8 @@ pub struct Case {
     pub regions: Vec<Region>,
     /// Resource budgets (`[limits]`, environment overrides applied).
     pub limits: crate::limits::Limits,
+    /// Heat-transfer maps on STL surfaces (`[[surface_output]]`).
+    pub surface_outputs: Vec<crate::surface_map::SurfaceOutput>,
     /// Every file the case refers to, in the order met (packaging copies them).
     pub files: Vec<FileRef>,
     /// Where keys that later stages report on sit in the case file (`region[2]`,

@@ -717,6 +717,20 @@ pub(super) fn validate(
         )?);
     }
 
+    let mut surface_outputs = Vec::with_capacity(raw.surface_outputs.len());
+    for (i, o) in raw.surface_outputs.iter().enumerate() {
+        surface_outputs.push(stl::surface_output(
+            &r,
+            &mut ctx,
+            i,
+            o,
+            &phases,
+            &regions,
+            &simulation,
+            &surface_outputs,
+        )?);
+    }
+
     Ok(Case {
         simulation,
         output,
@@ -724,6 +738,7 @@ pub(super) fn validate(
         phases,
         regions,
         limits,
+        surface_outputs,
         files: ctx.files,
         locations: ctx.locations,
         base_dir: base_dir.to_path_buf(),
@@ -1182,20 +1197,16 @@ fn validate_region(
 
     if let Shape::Stl { mesh, outside } = &shape {
         // A surface beyond the domain loses particles silently: a unit or placement mistake.
-        let tol = 1e-9
-            * (1.0
-                + mesh
-                    .hi
-                    .iter()
-                    .chain(&mesh.lo)
-                    .fold(0.0f64, |m, x| m.max(x.abs())));
+        // Within half a spacing no lattice point is lost (and a file's single-precision
+        // corners on the domain's faces pass).
+        let tol = 0.5 * sim.dx;
         if (0..3).any(|a| mesh.lo[a] < domain.lo[a] - tol || mesh.hi[a] > domain.hi[a] + tol) {
             return Err(r.at(
                 span(g.file.as_ref().expect("stl regions have a file")),
                 key("file"),
                 format!(
-                    "{}: the placed mesh spans {} to {}, outside the domain {} to {} (check \
-                     `units`, `translate` and `rotate`)",
+                    "{}: the placed mesh spans {} to {}, outside the domain {} to {} by more \
+                     than half a particle spacing (check `units`, `translate` and `rotate`)",
                     mesh.file.display(),
                     crate::geometry::stl::point(mesh.lo),
                     crate::geometry::stl::point(mesh.hi),

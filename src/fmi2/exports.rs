@@ -376,9 +376,9 @@ pub unsafe extern "C" fn fmi2GetString(
     value: *mut fmi2String,
 ) -> fmi2Status {
     unsafe {
-        call(c, "fmi2GetString", Mask::GET, |_| {
-            slice_mut(value, nvr, "value")?;
-            no_variables("String", slice(vr, nvr, "vr")?)
+        call(c, "fmi2GetString", Mask::GET, |inst| {
+            let values = slice_mut(value, nvr, "value")?;
+            inst.get_string(slice(vr, nvr, "vr")?, values)
         })
     }
 }
@@ -437,9 +437,9 @@ pub unsafe extern "C" fn fmi2SetString(
     value: *const fmi2String,
 ) -> fmi2Status {
     unsafe {
-        call(c, "fmi2SetString", Mask::SET, |_| {
-            slice(value, nvr, "value")?;
-            no_variables("String", slice(vr, nvr, "vr")?)
+        call(c, "fmi2SetString", Mask::SET, |inst| {
+            let values = slice(value, nvr, "value")?;
+            inst.set_string(slice(vr, nvr, "vr")?, values)
         })
     }
 }

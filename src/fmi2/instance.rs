@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 
 use super::model_description::{guid, LOG_CATEGORIES};
 use super::state::State;
+use super::surface_maps::SurfaceMaps;
 use super::types::*;
 use super::variables::{variables, Causality, Property, Role, Variable};
 use crate::case::Case;
@@ -184,6 +185,8 @@ pub struct Instance {
     start_time: f64,
     stop_time: Option<f64>,
     time: f64,
+    /// The `surface_output_dir` parameter and its writer (cases with surface outputs).
+    maps: Option<SurfaceMaps>,
 }
 
 /// Turns an FMI resource location (a `file:` URI, percent-encoded, as FMI 2.0 prescribes)
@@ -268,7 +271,9 @@ impl Instance {
             outputs: vec![0.0; n],
             solver: None,
             initial: None,
+            maps: None,
         };
+        inst.maps = SurfaceMaps::of_case(&inst.base_case, n as u32);
         inst.reset();
         Ok(inst)
     }
@@ -536,7 +541,52 @@ impl Instance {
         let t = solver.time();
         self.time = t;
         self.refresh_outputs(None)?;
+        if let (Some(maps), Some(solver)) = (&mut self.maps, &self.solver) {
+            maps.start(&self.base_case, solver)
+                .map_err(CallError::refused)?;
+        }
         self.state = State::StepComplete;
+        Ok(())
+    }
+
+    /// `fmi2GetString`: the one string variable, `surface_output_dir`.
+    pub fn get_string(
+        &mut self,
+        vrs: &[fmi2ValueReference],
+        values: &mut [fmi2String],
+    ) -> CallResult {
+        for (vr, v) in vrs.iter().zip(values) {
+            match &self.maps {
+                Some(m) if m.vr == *vr => *v = m.get(),
+                _ => return Err(unknown_string(*vr, &self.maps)),
+            }
+        }
+        Ok(())
+    }
+
+    /// `fmi2SetString`: `surface_output_dir`, a fixed parameter (until initialisation ends).
+    pub fn set_string(&mut self, vrs: &[fmi2ValueReference], values: &[fmi2String]) -> CallResult {
+        for (vr, &v) in vrs.iter().zip(values) {
+            let Some(m) = self.maps.as_mut().filter(|m| m.vr == *vr) else {
+                return Err(unknown_string(*vr, &self.maps));
+            };
+            if self.state == State::StepComplete {
+                return Err(CallError::refused(format!(
+                    "{} is a fixed parameter: it can be set only before \
+                     fmi2ExitInitializationMode",
+                    super::surface_maps::PARAMETER
+                )));
+            }
+            if v.is_null() {
+                return Err(CallError::refused(format!(
+                    "{} = NULL: expected a folder path (or \"\" for none)",
+                    super::surface_maps::PARAMETER
+                )));
+            }
+            // SAFETY: a non-null fmi2String is a NUL-terminated C string (the FMI contract).
+            let text = unsafe { std::ffi::CStr::from_ptr(v) };
+            m.set(text).map_err(CallError::refused)?;
+        }
         Ok(())
     }
 
@@ -680,7 +730,14 @@ impl Instance {
             "logSolver",
             &format!("step to t = {} in {substeps} substeps", Num(target)),
         );
-        self.refresh_outputs(Some((&before, h)))
+        self.refresh_outputs(Some((&before, h)))?;
+        // A map that cannot be written costs the map, not the step.
+        if let (Some(maps), Some(solver)) = (&mut self.maps, &self.solver) {
+            if let Err(e) = maps.write_due(&self.base_case, solver) {
+                self.log(fmi2Status::fmi2Warning, "logStatusWarning", &e);
+            }
+        }
+        Ok(())
     }
 
     pub fn time(&self) -> f64 {
@@ -811,4 +868,15 @@ impl Instance {
         self.state = s.state;
         Ok(())
     }
+}
+
+fn unknown_string(vr: fmi2ValueReference, maps: &Option<SurfaceMaps>) -> CallError {
+    CallError::refused(match maps {
+        Some(m) => format!(
+            "unknown value reference {vr}: the one String variable is {} (value reference {})",
+            super::surface_maps::PARAMETER,
+            m.vr
+        ),
+        None => format!("unknown value reference {vr}: this FMU has no String variables"),
+    })
 }

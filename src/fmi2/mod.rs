@@ -16,5 +16,6 @@ pub mod instance;
 pub mod model_description;
 pub mod package;
 pub mod state;
+pub mod surface_maps;
 pub mod types;
 pub mod variables;

@@ -187,6 +187,27 @@ fn write(w: &mut Writer<Vec<u8>>, case: &Case, case_text: &str, model_name: &str
         w.write_event(Event::Empty(start("Real", &real)))?;
         w.write_event(Event::End(BytesEnd::new("ScalarVariable")))?;
     }
+    // After every Real variable, so their indices (ModelStructure) stay as they were.
+    if !case.surface_outputs.is_empty() {
+        let vr = vars.len().to_string();
+        w.write_event(Event::Start(start(
+            "ScalarVariable",
+            &[
+                ("name", super::surface_maps::PARAMETER),
+                ("valueReference", &vr),
+                (
+                    "description",
+                    "Folder the surface heat maps ([[surface_output]]) are written to every \
+                     interval, as .vtp and .csv; empty: none are written",
+                ),
+                ("causality", "parameter"),
+                ("variability", "fixed"),
+                ("initial", "exact"),
+            ],
+        )))?;
+        w.write_event(Event::Empty(start("String", &[("start", "")])))?;
+        w.write_event(Event::End(BytesEnd::new("ScalarVariable")))?;
+    }
     w.write_event(Event::End(BytesEnd::new("ModelVariables")))?;
 
     // Outputs are functions of the particle temperatures only: a changed input acts through

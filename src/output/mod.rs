@@ -2,6 +2,7 @@
 //! Files are written to a temporary name and renamed, so a reader never sees half a file.
 
 pub mod monitor_csv;
+pub mod surface;
 pub mod vtk;
 
 use std::io;

@@ -19,11 +19,11 @@ fn encode(bytes: &[u8]) -> String {
     base64::engine::general_purpose::STANDARD.encode(block)
 }
 
-fn f64_bytes(v: impl Iterator<Item = f64>) -> Vec<u8> {
+pub(crate) fn f64_bytes(v: impl Iterator<Item = f64>) -> Vec<u8> {
     v.flat_map(f64::to_le_bytes).collect()
 }
 
-fn data_array<W: Write>(
+pub(crate) fn data_array<W: Write>(
     w: &mut Writer<W>,
     name: &str,
     ty: &str,
@@ -129,6 +129,15 @@ impl Series {
             path,
             entries: Vec::new(),
         }
+    }
+
+    /// Files in the series.
+    pub fn len(&self) -> usize {
+        self.entries.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.entries.is_empty()
     }
 
     pub fn push(&mut self, time: f64, file_name: String) -> io::Result<()> {

@@ -223,6 +223,18 @@ impl Conduction {
         q
     }
 
+    /// `(cross, conductance)` of particle `i`: the heat flowing in from other phases [W] (as
+    /// [`Self::cross_flow`]) and `sum_j a_ij` over those pairs [W/K].
+    pub fn cross_exchange(&self, temp: &[f64], i: usize) -> (f64, f64) {
+        let ti = temp[i];
+        let (mut q, mut g) = (0.0, 0.0);
+        for k in self.split[i]..self.offset[i + 1] {
+            q += self.coef[k] * (temp[self.neighbour[k] as usize] - ti);
+            g += self.coef[k];
+        }
+        (q, g)
+    }
+
     /// One sweep over all particles from the temperatures `temp`: `rate` gets dT/dt (zero for
     /// fixed particles), `cross` the heat flowing in from other phases [W] (what wall heat flow
     /// is summed from), and `next` the forward-Euler temperature after `dt`.
@@ -365,6 +377,25 @@ impl<K: Kernel + ?Sized> MovingConduction<'_, K> {
     /// Heat flowing into particle `i` from other phases [W], as [`Conduction::cross_flow`].
     pub fn cross_flow(&self, i: usize) -> f64 {
         self.flows(i).1
+    }
+
+    /// [`Conduction::cross_exchange`] from the neighbour search.
+    pub fn cross_exchange(&self, i: usize) -> (f64, f64) {
+        let p = self.parts;
+        let (ti, phase) = (p.temp[i], p.phase[i]);
+        let (mut q, mut g) = (0.0, 0.0);
+        if !self.cells.meets_other_phases(i) {
+            return (q, g);
+        }
+        self.cells.for_each_neighbour(p, i, |j, _, r2| {
+            if p.phase[j] == phase {
+                return;
+            }
+            let a = pair_coefficient(p, i, j, pair_factor(self.kernel, r2, self.eta2), self.scale);
+            q += a * (p.temp[j] - ti);
+            g += a;
+        });
+        (q, g)
     }
 
     /// [`Conduction::max_row_rate`] from the neighbour search, without storing the pairs (a

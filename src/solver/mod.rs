@@ -17,6 +17,7 @@ use crate::neighbours::CellList;
 use crate::particles::Particles;
 use crate::physics::energy::{laplacian_scale, Conduction};
 use crate::physics::fluid::{Fluid, FluidRates, WallMotion, WallState};
+use crate::surface_map::SurfaceMap;
 use crate::Num;
 
 mod inputs;
@@ -26,6 +27,7 @@ mod profile;
 mod snapshot;
 mod stepping;
 
+pub use monitoring::MapFrame;
 pub use profile::{Pass, Profile};
 pub use snapshot::{Kinematics, Snapshot};
 
@@ -179,6 +181,8 @@ pub struct Solver {
     outer_area: Vec<f64>,
     /// Heat into each phase from the others in the last step [W] (scratch).
     phase_cross: Vec<f64>,
+    /// Heat-transfer maps on STL surfaces (`[[surface_output]]`), built on the drawn poses.
+    maps: Vec<SurfaceMap>,
     /// Time spent per pass.
     profile: Profile,
 }
@@ -212,7 +216,7 @@ impl Solver {
                 ),
             ));
         }
-        let s = Self::with_particles(case, parts);
+        let mut s = Self::with_particles(case, parts);
         s.check_time_step()?;
         for (pi, p) in s.case.phases.iter().enumerate().filter(|(_, p)| p.robin) {
             if s.outer_area[pi] == 0.0 {
@@ -228,6 +232,7 @@ impl Solver {
             }
         }
         s.check_hydrostatic_start()?;
+        s.build_maps();
         Ok(s)
     }
 
@@ -333,6 +338,7 @@ impl Solver {
             wall_poses: Vec::new(),
             shift: Vec::new(),
             phase_cross: Vec::new(),
+            maps: Vec::new(),
             profile: Profile::default(),
             robin_t: Vec::new(),
             robin_g: Vec::new(),

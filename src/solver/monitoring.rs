@@ -3,8 +3,21 @@
 
 use super::Solver;
 use crate::case::PhaseKind;
+use crate::kernel::Kernel;
 use crate::monitors::{phase_temperatures, FluidMonitor, Monitors, WallMonitor, WallSurface};
 use crate::physics::energy::Conduction;
+use crate::surface_map::{Exchange, MapValues, SurfaceMap};
+
+/// A surface map at one time, posed where its wall is.
+pub struct MapFrame<'a> {
+    pub map: &'a SurfaceMap,
+    /// The mesh's vertices in the wall's current pose.
+    pub vertices: Vec<[f64; 3]>,
+    /// Instantaneous values (from the current temperatures).
+    pub now: MapValues,
+    /// Averaged over the window so far (`None` before it opens).
+    pub averaged: Option<MapValues>,
+}
 
 impl Solver {
     /// Steps the energy equation has taken in this solver (equal to the fluid steps unless
@@ -122,6 +135,99 @@ impl Solver {
             walls,
             fluids,
         }
+    }
+
+    /// Builds the surface maps of the case on the walls' drawn poses (the poses their meshes
+    /// were placed in).
+    pub(super) fn build_maps(&mut self) {
+        let outputs = self.case.surface_outputs.clone();
+        let radius = self.kernel.support();
+        let dx = self.case.simulation.dx;
+        self.maps = outputs
+            .into_iter()
+            .map(|o| {
+                let p = &self.parts;
+                let moving = self.case.phases[o.phase].motion.is_some()
+                    && !self.initial_positions.is_empty();
+                let members: Vec<(u32, [f64; 3])> = (0..p.len())
+                    .filter(|&i| p.phase[i] as usize == o.phase)
+                    .map(|i| {
+                        let id = p.id[i];
+                        let x = if moving {
+                            self.initial_positions[id as usize]
+                        } else {
+                            p.position(i)
+                        };
+                        (id, x)
+                    })
+                    .collect();
+                SurfaceMap::build(o, &members, radius, 0.5 * dx)
+            })
+            .collect();
+    }
+
+    /// Heat out of particle `i` into other phases, its conductance to them and its
+    /// temperature, at the current temperatures; `cross` from a sweep already made, if given.
+    fn exchange(&self, i: usize, cross: Option<f64>) -> Exchange {
+        let (q, g) = if self.is_moving() {
+            self.moving_conduction().cross_exchange(i)
+        } else {
+            self.conduction.cross_exchange(&self.parts.temp, i)
+        };
+        Exchange {
+            heat_out: -cross.unwrap_or(q),
+            conductance: g,
+            temp: self.parts.temp[i],
+        }
+    }
+
+    /// Adds the energy step just swept (over `[t - dt, t]`, from the temperatures before it
+    /// and its `cross` flows: the same terms the wall energies take) to each map's averages.
+    pub(super) fn accumulate_maps(&mut self, dt: f64) {
+        if self.maps.is_empty() {
+            return;
+        }
+        let t = self.time();
+        let mut maps = std::mem::take(&mut self.maps);
+        for m in &mut maps {
+            let (w0, w1) = m.output.average;
+            if t <= w0 || t - dt >= w1 {
+                continue;
+            }
+            let phase = m.output.phase as u16;
+            let sums = m.gather(&self.parts.id, |i| {
+                (self.parts.phase[i] == phase).then(|| self.exchange(i, Some(self.cross[i])))
+            });
+            m.accumulate(&sums, t - dt, t);
+        }
+        self.maps = maps;
+    }
+
+    /// Every surface map now: posed meshes, instantaneous and averaged values.
+    pub fn surface_maps(&self) -> Vec<MapFrame<'_>> {
+        self.maps
+            .iter()
+            .map(|m| {
+                let phase = m.output.phase as u16;
+                let sums = m.gather(&self.parts.id, |i| {
+                    (self.parts.phase[i] == phase).then(|| self.exchange(i, None))
+                });
+                let pose = self.wall_poses.get(m.output.phase).copied().flatten();
+                let vertices = m
+                    .output
+                    .mesh
+                    .vertices
+                    .iter()
+                    .map(|&v| pose.map_or(v, |p| p.place(v)))
+                    .collect();
+                MapFrame {
+                    map: m,
+                    vertices,
+                    now: m.values(&sums),
+                    averaged: m.averaged(),
+                }
+            })
+            .collect()
     }
 
     /// Measured explicit stability limit: `2 / lambda_max` of the conduction operator [s].

@@ -43,6 +43,8 @@ pub struct Snapshot {
     pub external: Vec<[f64; 3]>,
     /// Present when the fluid moves.
     pub kinematics: Option<Kinematics>,
+    /// The surface maps' time integrals so far (their averages), in the case's order.
+    pub surface_integrals: Vec<crate::surface_map::Integrals>,
 }
 
 impl Solver {
@@ -74,6 +76,7 @@ impl Solver {
                     neighbour_reference: self.cells.reference().to_vec(),
                 }
             }),
+            surface_integrals: self.maps.iter().map(|m| m.integrals.clone()).collect(),
         }
     }
 
@@ -120,6 +123,23 @@ impl Solver {
         }
         if s.external.len() != self.case.phases.len() {
             return bad("Robin interfaces of another case".into());
+        }
+        if s.surface_integrals.len() != self.maps.len() {
+            return bad("surface maps of another case".into());
+        }
+        for (m, i) in self.maps.iter().zip(&s.surface_integrals) {
+            let n = m.area.len();
+            let sized = i.heat.is_empty() || i.heat.len() == n;
+            if !(sized && i.excess.len() == i.heat.len() && i.surface.len() == i.heat.len()) {
+                return bad(format!("a surface map of {} triangles", i.heat.len()));
+            }
+            let all = i.heat.iter().chain(&i.excess).chain(&i.surface);
+            if !(i.time.is_finite() && i.time >= 0.0) || all.clone().any(|x| !x.is_finite()) {
+                return bad(format!(
+                    "surface map {:?} with non-finite integrals",
+                    m.output.name
+                ));
+            }
         }
         if let Some([t, g, e]) = s.external.iter().find(|[t, g, e]| {
             !(limits::TEMPERATURE.contains(*t) && limits::CONDUCTANCE.contains(*g) && e.is_finite())
@@ -237,6 +257,9 @@ impl Solver {
         (self.energy_lag, self.energy_pending, self.energy_travel) = (0.0, 0, 0.0);
         self.parts.temp.copy_from_slice(&s.temp);
         self.wall_energy.copy_from_slice(&s.wall_energy);
+        for (m, i) in self.maps.iter_mut().zip(&s.surface_integrals) {
+            m.integrals.clone_from(i);
+        }
         for (p, [t, g, e]) in s.external.iter().enumerate() {
             (self.robin_t[p], self.robin_g[p], self.external_energy[p]) = (*t, *g, *e);
         }

@@ -65,6 +65,7 @@ impl Solver {
         (self.energy_lag, self.energy_pending, self.energy_travel) = (0.0, 0, 0.0);
         self.energy_steps += 1;
         self.conduction_sweep(dt);
+        self.accumulate_maps(dt);
         self.robin_exchange(dt);
         // Wall energy from the same pair terms and temperatures as the update, so the
         // budget closes to round-off: Q_w = -sum_{j in w} cross_j.

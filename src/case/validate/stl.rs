@@ -8,9 +8,10 @@ use toml::Spanned;
 
 use super::{referenced_file, span, Context, Result};
 use crate::case::error::Reporter;
-use crate::case::file::{FillKind, RegionFile, RotateFile, SideKind, UnitsFile};
-use crate::case::Shape;
+use crate::case::file::{FillKind, RegionFile, RotateFile, SideKind, SurfaceOutputFile, UnitsFile};
+use crate::case::{Phase, Region, Shape, Simulation};
 use crate::geometry::stl::{Mesh, Placement, SharedMesh};
+use crate::surface_map::SurfaceOutput;
 
 /// `units`, `translate`, `rotate` of the table at `key` (`region[2]`, `surface_output[0]`).
 pub(super) fn placement(
@@ -165,4 +166,168 @@ pub(super) fn stl_region(
     };
     let mesh = mesh(r, ctx, file, &key, &placement)?;
     Ok((Shape::Stl { mesh, outside }, layers))
+}
+
+/// A `[[surface_output]]` table: the wall, its surface (the phase's own STL region's by
+/// default), the interval and the averaging window.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn surface_output(
+    r: &Reporter,
+    ctx: &mut Context,
+    i: usize,
+    o: &Spanned<SurfaceOutputFile>,
+    phases: &[Phase],
+    regions: &[Region],
+    sim: &Simulation,
+    earlier: &[SurfaceOutput],
+) -> Result<SurfaceOutput> {
+    let key = format!("surface_output[{i}]");
+    ctx.locate(key.clone(), o.span());
+    let g = o.get_ref();
+    let name_of = |p: &Spanned<String>| p.get_ref().clone();
+    let phase = phases
+        .iter()
+        .position(|p| p.name == *g.phase.get_ref())
+        .ok_or_else(|| {
+            r.at(
+                span(&g.phase),
+                format!("{key}.phase"),
+                format!(
+                    "names unknown phase {:?}; defined phases: {}",
+                    g.phase.get_ref(),
+                    phases
+                        .iter()
+                        .map(|q| q.name.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            )
+        })?;
+    if !phases[phase].kind.is_wall() {
+        return Err(r.at(
+            span(&g.phase),
+            format!("{key}.phase"),
+            format!(
+                "{:?} is a FLUID: a surface map is of a WALL or MOVINGWALL phase (the heat it \
+                 exchanges with the fluid)",
+                name_of(&g.phase)
+            ),
+        ));
+    }
+    if !sim.energy_transport {
+        return Err(r.at(
+            Some(o.span()),
+            &key,
+            "maps heat flow but simulation.energy_transport = false",
+        ));
+    }
+    let mesh = match &g.file {
+        Some(file) => {
+            let placement = placement(
+                r,
+                &key,
+                g.units.as_ref(),
+                g.translate.as_ref(),
+                g.rotate.as_ref(),
+            )?;
+            mesh(r, ctx, file, &key, &placement)?
+        }
+        None => {
+            let placed = [
+                ("units", g.units.as_ref().map(|v| v.span())),
+                ("translate", g.translate.as_ref().map(|v| v.span())),
+                ("rotate", g.rotate.as_ref().map(|v| v.span())),
+            ];
+            if let Some((k, at)) = placed.iter().find(|(_, at)| at.is_some()) {
+                return Err(r.at(
+                    at.clone(),
+                    format!("{key}.{k}"),
+                    "places a `file`, but none is given (the phase's own STL region is mapped \
+                     as it was placed)",
+                ));
+            }
+            let own: Vec<_> = regions
+                .iter()
+                .filter(|reg| reg.phase == Some(phase))
+                .filter_map(|reg| match &reg.shape {
+                    Shape::Stl { mesh, .. } => Some(mesh.clone()),
+                    _ => None,
+                })
+                .collect();
+            match own.as_slice() {
+                [one] => one.clone(),
+                _ => {
+                    return Err(r.at(
+                        Some(o.span()),
+                        format!("{key}.file"),
+                        format!(
+                            "missing: phase {:?} has {} STL regions, so name the surface to map \
+                             with `file`",
+                            name_of(&g.phase),
+                            own.len()
+                        ),
+                    ))
+                }
+            }
+        }
+    };
+    let interval = r.positive(&g.interval, &format!("{key}.interval"), "s")?;
+    let duration = sim.end_time - sim.start_time;
+    if duration / interval > crate::limits::MAX_VTK_FILES {
+        return Err(r.at(
+            span(&g.interval),
+            format!("{key}.interval"),
+            format!(
+                "{} s over the {} s run gives {} maps: at most {} are allowed (choose a longer \
+                 interval)",
+                crate::Num(interval),
+                crate::Num(duration),
+                crate::limits::count((duration / interval).ceil()),
+                crate::limits::count(crate::limits::MAX_VTK_FILES)
+            ),
+        ));
+    }
+    let average = match &g.average {
+        None => (sim.start_time, sim.end_time),
+        Some(w) => match w.get_ref().as_slice() {
+            [t0, t1] if t0.is_finite() && t1.is_finite() && t0 < t1 => (*t0, *t1),
+            other => {
+                return Err(r.at(
+                    span(w),
+                    format!("{key}.average"),
+                    format!("{other:?} is not a window: expected [t0, t1] with t0 < t1 [s]"),
+                ))
+            }
+        },
+    };
+    let name = match &g.name {
+        Some(n) => n.get_ref().clone(),
+        None => phases[phase].name.clone(),
+    };
+    let safe = !name.is_empty()
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+    if !safe || earlier.iter().any(|e| e.name == name) {
+        return Err(r.at(
+            g.name.as_ref().map_or(Some(o.span()), span),
+            format!("{key}.name"),
+            format!(
+                "{name:?} {}: expected a unique file stem of letters, digits, '_' and '-' \
+                 (set `name`)",
+                if safe {
+                    "is already used"
+                } else {
+                    "is not a file stem"
+                }
+            ),
+        ));
+    }
+    Ok(SurfaceOutput {
+        name,
+        phase,
+        mesh,
+        interval,
+        average,
+    })
 }
