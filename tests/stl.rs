@@ -466,3 +466,73 @@ fn bad_meshes_are_refused_with_the_file_and_the_defect_named() {
     println!("2D: {e}");
     assert!(e.contains("region[0].shape") && e.contains("3D"), "{e}");
 }
+
+/// Mean excess temperature of a sphere whose surface is held at the wall's temperature:
+/// `6/pi^2 sum 1/n^2 exp(-n^2 pi^2 alpha t / R^2)` of the initial excess.
+fn sphere_mean_excess(fo: f64) -> f64 {
+    let pi2 = PI * PI;
+    6.0 / pi2
+        * (1..200)
+            .map(|n| {
+                let n2 = (n * n) as f64;
+                (-n2 * pi2 * fo).exp() / n2
+            })
+            .sum::<f64>()
+}
+
+#[test]
+fn a_sphere_cools_alike_from_its_stl_and_from_the_built_in_shape() {
+    let dir = tempfile::tempdir().unwrap();
+    let (c, r, dx) = ([0.15; 3], 0.1, 0.01);
+    write_binary(&dir.path().join("ball.stl"), &icosphere(c, r, 5));
+    let head = "[simulation]\ndimension = 3\ndx = 0.01\nend_time = 500.0\nenergy_transport = true\n\
+        [domain]\nlo = [0.0, 0.0, 0.0]\nhi = [0.3, 0.3, 0.3]\n\
+        [[phase]]\nname = \"core\"\ntype = \"FLUID\"\nrho_0 = 1000.0\ntemp_0 = 400.0\nheat_cap = 1000.0\nheat_cond = 1.0\n\
+        [[phase]]\nname = \"skin\"\ntype = \"WALL\"\nrho_0 = 1000.0\ntemp_0 = 300.0\nheat_cap = 1000.0\nheat_cond = 1.0\n";
+    let stl = format!(
+        "{head}{}{}",
+        region("core", "stl", "file = \"ball.stl\""),
+        region(
+            "skin",
+            "stl",
+            "file = \"ball.stl\"\nside = \"outside\"\nlayers = 3"
+        )
+    );
+    let built_in = format!(
+        "{head}{}{}",
+        region("core", "sphere", &format!("center = {c:?}\nradius = {r:?}")),
+        region(
+            "skin",
+            "sphere",
+            &format!("center = {c:?}\nradius = {:?}\nshell = 3", r + 3.0 * dx)
+        )
+    );
+    let alpha = 1.0 / (1000.0 * 1000.0);
+    let t = 500.0;
+    let exact = sphere_mean_excess(alpha * t / (r * r));
+    let mut excess = Vec::new();
+    for (name, src) in [("STL sphere", stl), ("built-in sphere", built_in)] {
+        let case = load(dir.path(), &src).unwrap();
+        let mut s = sph_thermal::Solver::new(case).unwrap();
+        s.advance_to(t).unwrap();
+        let mean = s.monitors().fluids[0].t_mean;
+        let e = (mean - 300.0) / 100.0;
+        println!(
+            "{name}: {} particles, mean excess at Fo = {:.3}: {e:.5} (closed form {exact:.5}, {:+.2} % of the initial excess)",
+            s.particles().len(),
+            alpha * t / (r * r),
+            100.0 * (e - exact)
+        );
+        // R = 10 dx: the fixed-temperature skin acts about 1.5 spacings beyond R (the error
+        // is first order: +7.9 % here, +3.9 % at R = 20 dx), so the bar is loose; the
+        // comparison that matters is the next one.
+        assert!(e > exact && e - exact < 0.1, "{e} {exact}");
+        excess.push(e);
+    }
+    let diff = (excess[0] - excess[1]).abs();
+    println!(
+        "STL against built-in: {:.4} % of the initial temperature difference (bar 0.2 %)",
+        100.0 * diff
+    );
+    assert!(diff < 0.002, "{diff}");
+}

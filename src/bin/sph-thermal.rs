@@ -361,6 +361,12 @@ fn run(path: &Path, output: Option<PathBuf>, quiet: bool) -> Result<()> {
         out_dir.display(),
         summary.vtk_files
     );
+    if summary.surface_files > 0 {
+        say!(
+            "wrote {} surface map files (surface_<name>_NNNNN.vtp and .csv, surface_<name>.pvd)",
+            summary.surface_files
+        );
+    }
     Ok(())
 }
 

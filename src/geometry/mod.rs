@@ -127,11 +127,13 @@ pub struct Estimate {
     /// Bytes per particle the solver holds at its peak (set-up included), from a model
     /// calibrated on the benchmark cases (README, Performance).
     pub bytes_per_particle: f64,
+    /// Bytes that do not scale with the particles: the STL meshes and their search trees.
+    pub mesh_bytes: f64,
 }
 
 impl Estimate {
     pub fn bytes(&self) -> f64 {
-        self.particles * self.bytes_per_particle
+        self.particles * self.bytes_per_particle + self.mesh_bytes
     }
 }
 
@@ -277,11 +279,27 @@ pub fn estimate(case: &Case) -> Result<Estimate, CaseError> {
     } else {
         200.0
     };
+    // Each mesh once (regions and maps may share one).
+    let mut meshes: Vec<&crate::geometry::stl::SharedMesh> = Vec::new();
+    let shapes = case.regions.iter().filter_map(|r| match &r.shape {
+        Shape::Stl { mesh, .. } => Some(mesh),
+        _ => None,
+    });
+    for m in shapes.chain(case.surface_outputs.iter().map(|o| &o.mesh)) {
+        if !meshes.iter().any(|k| std::sync::Arc::ptr_eq(&k.0, &m.0)) {
+            meshes.push(m);
+        }
+    }
+    let mesh_bytes = meshes
+        .iter()
+        .map(|m| m.triangles.len() as f64 * stl::BYTES_PER_TRIANGLE)
+        .sum();
     Ok(Estimate {
         particles,
         visits,
         neighbours,
         bytes_per_particle,
+        mesh_bytes,
     })
 }
 

@@ -1,0 +1,98 @@
+"""Heat-transfer maps of the STL gearbox example (examples/gearbox_stl.toml).
+
+Run the case first (`sph-thermal run examples/gearbox_stl.toml`), then
+    .venv/bin/python scripts/plot_surface_map.py [OUTPUT_DIR]
+writes docs/img/gearbox_htc.png: the time-averaged heat flux out of the housing (its front wall
+left out, to see in) and out of the gear, on their STL triangles, from the last maps written.
+"""
+
+import base64
+import struct
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+ROOT = Path(__file__).resolve().parent.parent
+TYPES = {"Float64": ("d", 8), "Int64": ("q", 8), "UInt8": ("B", 1), "Int32": ("i", 4)}
+
+
+def array(node):
+    """A binary-inline VTK DataArray (UInt64 length header, base64)."""
+    raw = base64.b64decode(node.text.strip())
+    (n,) = struct.unpack("<Q", raw[:8])
+    code, size = TYPES[node.get("type")]
+    values = struct.unpack(f"<{n // size}{code}", raw[8 : 8 + n])
+    k = int(node.get("NumberOfComponents", "1"))
+    return np.array(values).reshape(-1, k) if k > 1 else np.array(values)
+
+
+def read_vtp(path):
+    root = ET.parse(path).getroot()
+    piece = root.find("PolyData/Piece")
+    points = array(piece.find("Points/DataArray"))
+    conn = array(piece.find("Polys/DataArray[@Name='connectivity']")).reshape(-1, 3)
+    cells = {d.get("Name"): array(d) for d in piece.find("CellData")}
+    return points, conn, cells
+
+
+def last_map(out, name):
+    series = ET.parse(out / f"surface_{name}.pvd").getroot()
+    t, f = [(float(d.get("timestep")), d.get("file")) for d in series.iter("DataSet")][-1]
+    return t, read_vtp(out / f)
+
+
+def panel(ax, points, conn, values, title, keep=None, vmin=None, vmax=None):
+    tris = points[conn] * 1e3  # mm
+    if keep is not None:
+        tris, values = tris[keep], values[keep]
+    coll = Poly3DCollection(tris, cmap="inferno", edgecolor="none")
+    coll.set_array(values)
+    coll.set_clim(vmin if vmin is not None else values.min(), vmax if vmax is not None else values.max())
+    ax.add_collection3d(coll)
+    lo, hi = points.min(axis=0) * 1e3, points.max(axis=0) * 1e3
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_zlim(lo[2], hi[2])
+    ax.set_box_aspect(hi - lo)
+    ax.set_xlabel("x [mm]")
+    ax.set_zlabel("z [mm]")
+    ax.set_yticks([])
+    ax.view_init(elev=18, azim=-72)
+    ax.set_title(title, fontsize=10)
+    return coll
+
+
+def main():
+    out = Path(sys.argv[1]) if len(sys.argv) > 1 else ROOT / "examples/output/gearbox_stl"
+    fig = plt.figure(figsize=(11, 5))
+    t, (p, c, cells) = last_map(out, "housing")
+    # Leave out the front wall (outward normal -y) to see into the housing.
+    tri = p[c]
+    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    keep = normal[:, 1] > -0.5 * np.linalg.norm(normal, axis=1)
+    q = cells["q_avg"] / 1e3
+    ax = fig.add_subplot(1, 2, 1, projection="3d")
+    coll = panel(ax, p, c, q, "housing (front wall removed): heat flux out of the wall, averaged", keep, 0.0)
+    fig.colorbar(coll, ax=ax, shrink=0.6, label="q_avg [kW/m²]")
+    tg, (p, c, cells) = last_map(out, "gear")
+    ax = fig.add_subplot(1, 2, 2, projection="3d")
+    coll = panel(ax, p, c, cells["q_avg"] / 1e3, "gear: heat flux into the oil, averaged", None, 0.0)
+    fig.colorbar(coll, ax=ax, shrink=0.6, label="q_avg [kW/m²]")
+    fig.suptitle(f"examples/gearbox_stl.toml: surface maps averaged over 0.01 to {t:.2f} s (600 rpm)")
+    fig.tight_layout()
+    dest = ROOT / "docs/img/gearbox_htc.png"
+    fig.savefig(dest, dpi=110)
+    print(f"wrote {dest}")
+    total = float(np.sum(cells["q_avg"] * cells["area"]))
+    print(f"gear: sum q_avg A = {total:.4f} W")
+
+
+if __name__ == "__main__":
+    main()
