@@ -2,8 +2,9 @@
 
 Run the case first (`sph-thermal run examples/gearbox_stl.toml`), then
     .venv/bin/python scripts/plot_surface_map.py [OUTPUT_DIR]
-writes docs/img/gearbox_htc.png: the time-averaged heat flux out of the housing (its front wall
-left out, to see in) and out of the gear, on their STL triangles, from the last maps written.
+writes docs/img/gearbox_htc.png: the time-averaged heat flux and heat-transfer coefficient of
+the housing (its front wall left out, to see in) and of the gear, on their STL triangles, from
+the last maps written.
 """
 
 import base64
@@ -71,20 +72,25 @@ def panel(ax, points, conn, values, title, keep=None, vmin=None, vmax=None):
 
 def main():
     out = Path(sys.argv[1]) if len(sys.argv) > 1 else ROOT / "examples/output/gearbox_stl"
-    fig = plt.figure(figsize=(11, 5))
+    fig = plt.figure(figsize=(11, 9))
     t, (p, c, cells) = last_map(out, "housing")
     # Leave out the front wall (outward normal -y) to see into the housing.
     tri = p[c]
     normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     keep = normal[:, 1] > -0.5 * np.linalg.norm(normal, axis=1)
-    q = cells["q_avg"] / 1e3
-    ax = fig.add_subplot(1, 2, 1, projection="3d")
-    coll = panel(ax, p, c, q, "housing (front wall removed): heat flux out of the wall, averaged", keep, 0.0)
-    fig.colorbar(coll, ax=ax, shrink=0.6, label="q_avg [kW/m²]")
-    tg, (p, c, cells) = last_map(out, "gear")
-    ax = fig.add_subplot(1, 2, 2, projection="3d")
-    coll = panel(ax, p, c, cells["q_avg"] / 1e3, "gear: heat flux into the oil, averaged", None, 0.0)
-    fig.colorbar(coll, ax=ax, shrink=0.6, label="q_avg [kW/m²]")
+    tg, (pg, cg, gear) = last_map(out, "gear")
+    rows = (
+        ("q_avg", 1e-3, "q_avg [kW/m²]", "heat flux out of the wall"),
+        ("htc_avg", 1.0, "htc_avg [W/m²/K]", "htc = <q> / <T_surface - T_ref>"),
+    )
+    for r, (key, scale, label, what) in enumerate(rows):
+        ax = fig.add_subplot(2, 2, 2 * r + 1, projection="3d")
+        coll = panel(ax, p, c, cells[key] * scale, f"housing (front wall removed): {what}", keep, 0.0)
+        fig.colorbar(coll, ax=ax, shrink=0.6, label=label)
+        ax = fig.add_subplot(2, 2, 2 * r + 2, projection="3d")
+        coll = panel(ax, pg, cg, gear[key] * scale, f"gear: {what}", None, 0.0)
+        fig.colorbar(coll, ax=ax, shrink=0.6, label=label)
+    cells = gear
     fig.suptitle(f"examples/gearbox_stl.toml: surface maps averaged over 0.01 to {t:.2f} s (600 rpm)")
     fig.tight_layout()
     dest = ROOT / "docs/img/gearbox_htc.png"
