@@ -26,6 +26,12 @@
     <Unit name="W/K">
       <BaseUnit kg="1" m="2" s="-3" K="-1"/>
     </Unit>
+    <Unit name="rpm">
+      <BaseUnit s="-1" rad="1" factor="0.10471975511965977"/>
+    </Unit>
+    <Unit name="m/s2">
+      <BaseUnit m="1" s="-2"/>
+    </Unit>
   </UnitDefinitions>
   <LogCategories>
     <Category name="logStatusWarning" description="Messages with status fmi2Warning"/>

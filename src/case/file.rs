@@ -162,6 +162,9 @@ pub enum MotionFile {
         rpm: f64,
         #[serde(default)]
         axis: Option<AxisName>,
+        /// Largest change of the FMI input `P.rpm` from one communication step to the next.
+        #[serde(default)]
+        max_rpm_step: Option<f64>,
     },
     Table {
         #[serde(default)]

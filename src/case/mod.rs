@@ -216,6 +216,9 @@ pub struct Phase {
     pub robin: bool,
 }
 
+/// Default bound on the change of a rotation's speed input in one communication step [rpm].
+pub const DEFAULT_MAX_RPM_STEP: f64 = 1e4;
+
 /// Rigid motion of a MOVINGWALL phase. The region geometry is the body's reference pose;
 /// every motion is a function of the simulation time.
 #[derive(Debug, Clone, PartialEq)]
@@ -229,6 +232,8 @@ pub enum Motion {
         omega: f64,
         axis: Axis,
         start: f64,
+        /// Largest change of its speed input (`P.rpm`) in one communication step [rpm].
+        max_rpm_step: f64,
     },
     /// A table of poses, interpolated linearly: at `time[k]` the pivot `center` has moved by
     /// `offset[k]` [m] and the body has turned by `angle[k]` [rad] about `axis` through the
@@ -255,6 +260,8 @@ pub struct RigidPose {
     pub velocity: [f64; 3],
     /// Angular speed about `axis` [rad/s].
     pub omega: f64,
+    /// Angular acceleration about `axis` [rad/s^2] (while a speed input ramps).
+    pub alpha: f64,
     pub axis: Axis,
 }
 
@@ -273,8 +280,8 @@ impl RigidPose {
         x
     }
 
-    /// Velocity and acceleration of the body's point now at `x` (piecewise-constant rates:
-    /// the acceleration is the centripetal one).
+    /// Velocity and acceleration of the body's point now at `x` (centripetal, and tangential
+    /// while the speed ramps).
     pub fn velocity_acceleration(&self, x: [f64; 3]) -> ([f64; 3], [f64; 3]) {
         let (a, b) = self.axis.plane();
         let (u, v) = (x[a] - self.moved_pivot[a], x[b] - self.moved_pivot[b]);
@@ -282,8 +289,8 @@ impl RigidPose {
         let w = self.omega;
         vel[a] -= w * v;
         vel[b] += w * u;
-        acc[a] = -w * w * u;
-        acc[b] = -w * w * v;
+        acc[a] = -w * w * u - self.alpha * v;
+        acc[b] = -w * w * v + self.alpha * u;
         (vel, acc)
     }
 
@@ -307,6 +314,7 @@ impl Motion {
                     angle: 0.0,
                     velocity: *velocity,
                     omega: 0.0,
+                    alpha: 0.0,
                     axis: Axis::Z,
                 }
             }
@@ -315,12 +323,14 @@ impl Motion {
                 omega,
                 axis,
                 start,
+                ..
             } => RigidPose {
                 pivot: *center,
                 moved_pivot: *center,
                 angle: omega * (t - start),
                 velocity: [0.0; 3],
                 omega: *omega,
+                alpha: 0.0,
                 axis: *axis,
             },
             Motion::Table {
@@ -336,6 +346,7 @@ impl Motion {
                     angle: angle[k],
                     velocity: vel,
                     omega,
+                    alpha: 0.0,
                     axis: *axis,
                 };
                 let last = time.len() - 1;
@@ -606,6 +617,7 @@ mod tests {
             omega: std::f64::consts::FRAC_PI_2,
             axis: Axis::Z,
             start: 1.0,
+            max_rpm_step: DEFAULT_MAX_RPM_STEP,
         };
         let pose = m.pose(2.0);
         let x = pose.place([2.0, 0.0, 0.5]);
@@ -620,6 +632,7 @@ mod tests {
             omega: std::f64::consts::FRAC_PI_2,
             axis: Axis::X,
             start: 0.0,
+            max_rpm_step: DEFAULT_MAX_RPM_STEP,
         };
         assert!(close(m.pose(1.0).place([0.0, 1.0, 0.0]), [0.0, 0.0, 1.0]));
     }

@@ -1286,15 +1286,35 @@ fn motion(
             }
             Motion::Translation { velocity, start }
         }
-        MotionFile::Rotation { center, rpm, axis } => {
+        MotionFile::Rotation {
+            center,
+            rpm,
+            axis,
+            max_rpm_step,
+        } => {
             if let Err(msg) = limits::RPM.check(*rpm) {
                 return Err(r.at(at, format!("{key}.rotation.rpm"), msg));
             }
+            let max_rpm_step = match max_rpm_step {
+                None => super::DEFAULT_MAX_RPM_STEP,
+                Some(x) if x.is_finite() && *x > 0.0 => *x,
+                Some(x) => {
+                    return Err(r.at(
+                        at,
+                        format!("{key}.rotation.max_rpm_step"),
+                        format!(
+                            "{} is not allowed: expected a positive number of rpm",
+                            Num(*x)
+                        ),
+                    ))
+                }
+            };
             Motion::Rotation {
                 center: vector(center, &format!("{key}.rotation.center"))?,
                 omega: rpm * 2.0 * std::f64::consts::PI / 60.0,
                 axis: rotation_axis(r, at.clone(), &format!("{key}.rotation"), dimension, axis)?,
                 start,
+                max_rpm_step,
             }
         }
         MotionFile::Table {

@@ -286,6 +286,9 @@ impl Instance {
             self.inputs[v.vr as usize] = match (v.causality, v.role) {
                 (Causality::Input, Role::WallHeatIn(_) | Role::WallGExt(_)) => 0.0,
                 (Causality::Input, Role::WallTExt(p)) => self.base_case.phases[p].temp_0,
+                (Causality::Input, Role::WallRpm(_) | Role::Gravity(_)) => {
+                    v.start.expect("operating-point inputs start from the case")
+                }
                 _ => f64::NAN, // wall temperatures follow temp_0 until set
             };
         }
@@ -384,9 +387,20 @@ impl Instance {
             .iter()
             .filter(|v| v.causality == Causality::Input)
         {
+            let r = match v.role {
+                // A rebuilt solver starts at the speed set, without a ramp.
+                Role::WallRpm(p) => {
+                    let name = &self.base_case.phases[p].name;
+                    solver.set_rotation_speed(name, self.inputs[v.vr as usize], 0.0)
+                }
+                Role::Gravity(_) => solver.set_gravity(self.gravity_input()),
+                _ => Ok(()),
+            };
+            r.map_err(|e| CallError::failed(e.to_string()))?;
             let name = &self.base_case.phases[match v.role {
                 Role::WallT(p) | Role::WallHeatIn(p) | Role::WallTExt(p) | Role::WallGExt(p) => p,
-                _ => unreachable!("only walls have inputs"),
+                Role::WallRpm(_) | Role::Gravity(_) => continue,
+                _ => unreachable!("only walls and the operating point have inputs"),
             }]
             .name;
             let r = match v.role {
@@ -403,6 +417,22 @@ impl Instance {
             r.map_err(|e| CallError::failed(e.to_string()))?;
         }
         Ok(())
+    }
+
+    /// The body-force inputs (the case's gravity on axes it has none for).
+    fn gravity_input(&self) -> [f64; 3] {
+        let mut g = self
+            .base_case
+            .simulation
+            .fluid
+            .as_ref()
+            .map_or([0.0; 3], |f| f.gravity);
+        for v in &self.variables {
+            if let Role::Gravity(a) = v.role {
+                g[a] = self.inputs[v.vr as usize];
+            }
+        }
+        g
     }
 
     /// The Robin inputs (T_ext, G_ext) of wall phase `p`.
@@ -447,6 +477,8 @@ impl Instance {
                 | Role::WallHeatIn(_)
                 | Role::WallTExt(_)
                 | Role::WallGExt(_)
+                | Role::WallRpm(_)
+                | Role::Gravity(_)
                 | Role::Param(..) => continue,
                 Role::WallQExt(p) => match step {
                     Some((before, h)) => (solver.external_energies()[p] - before.external[p]) / h,
@@ -672,6 +704,25 @@ impl Instance {
                         r.map_err(|e| CallError::failed(e.to_string()))?;
                     }
                 }
+                Role::WallRpm(p) => {
+                    // Checked against the speed the wall holds now; reached over the next step.
+                    if let Some(solver) = &self.solver {
+                        let name = &self.base_case.phases[p].name;
+                        solver
+                            .check_rotation_speed(name, x)
+                            .map_err(|e| CallError::refused(e.to_string()))?;
+                    }
+                    self.inputs[*vr as usize] = x;
+                }
+                Role::Gravity(_) => {
+                    self.inputs[*vr as usize] = x;
+                    let g = self.gravity_input();
+                    if let Some(solver) = &mut self.solver {
+                        solver
+                            .set_gravity(g)
+                            .map_err(|e| CallError::refused(e.to_string()))?;
+                    }
+                }
                 _ => unreachable!("checked above"),
             }
         }
@@ -711,7 +762,33 @@ impl Instance {
                 )));
             }
         }
+        // Speeds set since the last step: reached at a constant acceleration over this one.
+        let speeds: Vec<(usize, f64)> = self
+            .variables
+            .iter()
+            .filter_map(|v| match v.role {
+                Role::WallRpm(p) => Some((p, self.inputs[v.vr as usize])),
+                _ => None,
+            })
+            .collect();
+        let names: Vec<String> = self
+            .base_case
+            .phases
+            .iter()
+            .map(|p| p.name.clone())
+            .collect();
         let solver = self.solver()?;
+        for (p, rpm) in speeds {
+            let now = solver
+                .rotation_speed(&names[p])
+                .map_err(|e| CallError::failed(e.to_string()))?;
+            // The case's speed in rpm round-trips through rad/s to the last digit only.
+            if (rpm - now).abs() > 1e-12 * now.abs().max(1.0) {
+                solver
+                    .set_rotation_speed(&names[p], rpm, h)
+                    .map_err(|e| CallError::refused(e.to_string()))?;
+            }
+        }
         let before = Energies {
             walls: solver.wall_energies().to_vec(),
             external: solver.external_energies().to_vec(),

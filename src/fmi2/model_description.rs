@@ -27,15 +27,18 @@ pub fn guid(case_text: &str) -> String {
 }
 
 /// Unit definitions: name and SI base-unit exponents (kg, m, s, K).
-const UNITS: [(&str, [i32; 4]); 8] = [
-    ("K", [0, 0, 0, 1]),
-    ("W", [1, 2, -3, 0]),
-    ("J", [1, 2, -2, 0]),
-    ("W/m2", [1, 0, -3, 0]),
-    ("W/(m2.K)", [1, 0, -3, -1]),
-    ("J/(kg.K)", [0, 2, -2, -1]),
-    ("W/(m.K)", [1, 1, -3, -1]),
-    ("W/K", [1, 2, -3, -1]),
+/// Units: exponents of kg, m, s, K, rad, and the factor to the SI combination.
+const UNITS: [(&str, [i32; 5], f64); 10] = [
+    ("K", [0, 0, 0, 1, 0], 1.0),
+    ("W", [1, 2, -3, 0, 0], 1.0),
+    ("J", [1, 2, -2, 0, 0], 1.0),
+    ("W/m2", [1, 0, -3, 0, 0], 1.0),
+    ("W/(m2.K)", [1, 0, -3, -1, 0], 1.0),
+    ("J/(kg.K)", [0, 2, -2, -1, 0], 1.0),
+    ("W/(m.K)", [1, 1, -3, -1, 0], 1.0),
+    ("W/K", [1, 2, -3, -1, 0], 1.0),
+    ("rpm", [0, 0, -1, 0, 1], std::f64::consts::TAU / 60.0),
+    ("m/s2", [0, 1, -2, 0, 0], 1.0),
 ];
 
 /// Log categories the FMU knows; `fmi2SetDebugLogging` switches them.
@@ -119,16 +122,20 @@ fn write(w: &mut Writer<Vec<u8>>, case: &Case, case_text: &str, model_name: &str
     )))?;
 
     w.write_event(Event::Start(BytesStart::new("UnitDefinitions")))?;
-    for (name, exps) in UNITS {
+    for (name, exps, factor) in UNITS {
         w.write_event(Event::Start(start("Unit", &[("name", name)])))?;
-        let labels = ["kg", "m", "s", "K"];
+        let labels = ["kg", "m", "s", "K", "rad"];
         let values: Vec<String> = exps.iter().map(|e| e.to_string()).collect();
-        let attrs: Vec<(&str, &str)> = labels
+        let mut attrs: Vec<(&str, &str)> = labels
             .iter()
             .zip(&values)
             .filter(|(_, v)| v.as_str() != "0")
             .map(|(l, v)| (*l, v.as_str()))
             .collect();
+        let factor = fmt_real(factor);
+        if factor != fmt_real(1.0) {
+            attrs.push(("factor", &factor));
+        }
         w.write_event(Event::Empty(start("BaseUnit", &attrs)))?;
         w.write_event(Event::End(BytesEnd::new("Unit")))?;
     }

@@ -53,6 +53,10 @@ pub enum Role {
     FluidTMax(usize),
     StoredEnergy,
     Param(usize, Property),
+    /// Speed of a rotating wall (input).
+    WallRpm(usize),
+    /// Body force on the fluid along one axis (input).
+    Gravity(usize),
 }
 
 impl Role {
@@ -68,6 +72,8 @@ impl Role {
         match self {
             Role::WallHeatIn(_) => limits::HEAT_SOURCE,
             Role::WallGExt(_) => limits::CONDUCTANCE,
+            Role::WallRpm(_) => limits::RPM,
+            Role::Gravity(_) => limits::GRAVITY,
             Role::Param(_, Property::HeatCap) => limits::HEAT_CAP,
             Role::Param(_, Property::HeatCond) => limits::HEAT_COND,
             _ => limits::TEMPERATURE,
@@ -278,6 +284,44 @@ pub fn variables(case: &Case) -> Vec<Variable> {
             Some(p.heat_cond),
             Role::Param(pi, Property::HeatCond),
         );
+    }
+    // The operating point, after everything else (so the value references of cases without
+    // it are as they were): each rotating wall's speed, and the body force on a moving fluid.
+    for (pi, p) in case.phases.iter().enumerate() {
+        if let Some(crate::case::Motion::Rotation {
+            omega,
+            max_rpm_step,
+            ..
+        }) = &p.motion
+        {
+            let n = &p.name;
+            add(
+                format!("{n}.rpm"),
+                format!(
+                    "Speed of wall {n} about its axis (a change is reached at a constant \
+                     acceleration over the next communication step; at most {} rpm a step)",
+                    crate::Num(*max_rpm_step)
+                ),
+                Input,
+                "rpm",
+                Some(crate::significant(omega * 60.0 / std::f64::consts::TAU)),
+                Role::WallRpm(pi),
+            );
+        }
+    }
+    if let Some(f) = &case.simulation.fluid {
+        for a in 0..case.simulation.dimension {
+            add(
+                format!("gravity_{}", ["x", "y", "z"][a]),
+                "Body force on the fluid per unit mass (gravity plus the vehicle's acceleration \
+                 as the system model has it), held over a communication step"
+                    .into(),
+                Input,
+                "m/s2",
+                Some(f.gravity[a]),
+                Role::Gravity(a),
+            );
+        }
     }
     vars
 }

@@ -2,8 +2,71 @@
 //! interfaces), each checked against its physical range.
 
 use super::{check_temperature, Solver, SolverError};
-use crate::case::PhaseKind;
+use crate::case::{Motion, PhaseKind, RigidPose};
 use crate::limits;
+
+/// The speed of a rotating wall over time, as set from outside: from `t0` (angle `angle0`,
+/// speed `omega0`) it ramps at `alpha` until `t1` and holds after. The case's rotation is the
+/// spin that never ramps (angle 0 at its start time).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Spin {
+    pub t0: f64,
+    pub angle0: f64,
+    pub omega0: f64,
+    pub alpha: f64,
+    pub t1: f64,
+}
+
+impl Spin {
+    /// The spin of a case's rotation (`None` for other motions).
+    pub fn of(m: Option<&Motion>) -> Option<Spin> {
+        match m? {
+            Motion::Rotation { omega, start, .. } => Some(Spin {
+                t0: *start,
+                angle0: 0.0,
+                omega0: *omega,
+                alpha: 0.0,
+                t1: *start,
+            }),
+            _ => None,
+        }
+    }
+
+    /// Angle [rad], speed [rad/s] and angular acceleration [rad/s^2] at time `t`.
+    pub fn at(&self, t: f64) -> (f64, f64, f64) {
+        let ramp = (t.min(self.t1) - self.t0).max(0.0);
+        let angle = self.angle0 + self.omega0 * ramp + 0.5 * self.alpha * ramp * ramp;
+        let omega = self.omega0 + self.alpha * ramp;
+        if t <= self.t0 {
+            // Before the first ramp (a case's rotation before its start): the speed it had.
+            (self.angle0 + self.omega0 * (t - self.t0), self.omega0, 0.0)
+        } else if t < self.t1 {
+            (angle, omega, self.alpha)
+        } else {
+            (angle + omega * (t - self.t1), omega, 0.0)
+        }
+    }
+
+    /// The pose of rotation `m` at `t` with this spin.
+    pub fn pose(&self, m: &Motion, t: f64) -> RigidPose {
+        let mut p = m.pose(t);
+        (p.angle, p.omega, p.alpha) = self.at(t);
+        p
+    }
+
+    /// The speed the spin holds once its ramp is over [rad/s].
+    pub fn target(&self) -> f64 {
+        self.omega0 + self.alpha * (self.t1 - self.t0)
+    }
+
+    /// Finite, with its ramp forward in time (what a restored state must hold).
+    pub fn is_valid(&self) -> bool {
+        [self.t0, self.angle0, self.omega0, self.alpha, self.t1]
+            .iter()
+            .all(|x| x.is_finite())
+            && self.t1 >= self.t0
+    }
+}
 
 impl Solver {
     pub(super) fn phase_named(&self, name: &str) -> Result<usize, SolverError> {
@@ -124,6 +187,137 @@ impl Solver {
     /// Energy each phase has taken in through its Robin interface since the start [J].
     pub fn external_energies(&self) -> &[f64] {
         &self.external_energy
+    }
+
+    /// The speed a rotating wall holds (or ramps to) [rpm].
+    pub fn rotation_speed(&self, name: &str) -> Result<f64, SolverError> {
+        let pi = self.phase_named(name)?;
+        let spin = self.spins[pi].ok_or_else(|| SolverError::NotRotating(name.to_string()))?;
+        Ok(spin.target() * 60.0 / std::f64::consts::TAU)
+    }
+
+    /// Sets the speed of a rotating wall to `rpm`, reached by a constant angular acceleration
+    /// over the next `ramp` seconds from the speed it has now (a system model's speed, held
+    /// over a communication step, becomes a continuous speed with a finite acceleration, which
+    /// the wall's boundary condition takes in). Refused: a speed outside the case file's range,
+    /// a change larger than the rotation's `max_rpm_step`, and a wall tip faster than half the
+    /// speed of sound (the weakly compressible fluid is no longer nearly incompressible there).
+    pub fn set_rotation_speed(
+        &mut self,
+        name: &str,
+        rpm: f64,
+        ramp: f64,
+    ) -> Result<(), SolverError> {
+        self.check_rotation_speed(name, rpm)?;
+        let what = format!("{name}.rpm = {}", crate::Num(rpm));
+        if !(ramp.is_finite() && ramp >= 0.0) {
+            return Err(SolverError::BadOperatingPoint {
+                what,
+                why: format!("a ramp of {} s", crate::Num(ramp)),
+            });
+        }
+        let pi = self.phase_named(name)?;
+        let spin = self.spins[pi].ok_or_else(|| SolverError::NotRotating(name.to_string()))?;
+        let omega = rpm * std::f64::consts::TAU / 60.0;
+        let t = self.time();
+        let (angle, omega_now, _) = spin.at(t);
+        self.spins[pi] = Some(if ramp > 0.0 {
+            Spin {
+                t0: t,
+                angle0: angle,
+                omega0: omega_now,
+                alpha: (omega - omega_now) / ramp,
+                t1: t + ramp,
+            }
+        } else {
+            Spin {
+                t0: t,
+                angle0: angle,
+                omega0: omega,
+                alpha: 0.0,
+                t1: t,
+            }
+        });
+        Ok(())
+    }
+
+    /// Whether [`Self::set_rotation_speed`] would take `rpm` now (the same checks, nothing
+    /// changed).
+    pub fn check_rotation_speed(&self, name: &str, rpm: f64) -> Result<(), SolverError> {
+        let pi = self.phase_named(name)?;
+        let spin = self.spins[pi].ok_or_else(|| SolverError::NotRotating(name.to_string()))?;
+        let what = format!("{name}.rpm = {}", crate::Num(rpm));
+        let bad = |why: String| SolverError::BadOperatingPoint {
+            what: what.clone(),
+            why,
+        };
+        limits::RPM.check(rpm).map_err(bad)?;
+        let Some(Motion::Rotation {
+            max_rpm_step,
+            center,
+            axis,
+            ..
+        }) = &self.case.phases[pi].motion
+        else {
+            return Err(SolverError::NotRotating(name.to_string()));
+        };
+        let now_rpm = spin.target() * 60.0 / std::f64::consts::TAU;
+        if (rpm - now_rpm).abs() > *max_rpm_step * (1.0 + 1e-12) {
+            return Err(bad(format!(
+                "a change of {} rpm from {} rpm in one step, past the rotation's max_rpm_step \
+                 of {} rpm",
+                crate::Num(rpm - now_rpm),
+                crate::Num(now_rpm),
+                crate::Num(*max_rpm_step)
+            )));
+        }
+        let omega = rpm * std::f64::consts::TAU / 60.0;
+        if let Some(f) = &self.fluid {
+            // The wall's farthest particle from the axis sets its tip speed.
+            let (a, b) = axis.plane();
+            let p = &self.parts;
+            let reach = (0..p.len())
+                .filter(|&i| p.phase[i] as usize == pi)
+                .map(|i| {
+                    let x = self.initial_positions[p.id[i] as usize];
+                    (x[a] - center[a]).hypot(x[b] - center[b])
+                })
+                .fold(0.0f64, f64::max);
+            let tip = omega.abs() * reach;
+            if tip > 0.5 * f.c0 {
+                return Err(bad(format!(
+                    "the wall's tip would run at {} m/s, past half the case's speed of sound ({} \
+                     m/s): raise simulation.sound_speed (or ref_velocity) for such speeds",
+                    crate::Num(tip),
+                    crate::Num(f.c0)
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// The body force on the fluid [m/s^2] (`None` for a fluid at rest).
+    pub fn gravity(&self) -> Option<[f64; 3]> {
+        self.fluid.as_ref().map(|f| f.gravity)
+    }
+
+    /// Sets the body force on the fluid (gravity plus the vehicle's acceleration, from a
+    /// system model) [m/s^2], each component in the case file's range.
+    pub fn set_gravity(&mut self, g: [f64; 3]) -> Result<(), SolverError> {
+        let Some(f) = &mut self.fluid else {
+            return Err(SolverError::BadOperatingPoint {
+                what: "gravity".into(),
+                why: "the case's fluid is at rest (fluid_dynamics = false)".into(),
+            });
+        };
+        if let Some(x) = g.iter().find(|x| !limits::GRAVITY.contains(**x)) {
+            return Err(SolverError::BadOperatingPoint {
+                what: format!("gravity component {}", crate::Num(*x)),
+                why: format!("expected {}", limits::GRAVITY.describe()),
+            });
+        }
+        f.gravity = g;
+        Ok(())
     }
 
     /// Area of a Robin phase's outer surface (its interface to the outside) [m^2; 2D: per

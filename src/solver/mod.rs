@@ -27,6 +27,7 @@ mod profile;
 mod snapshot;
 mod stepping;
 
+pub use inputs::Spin;
 pub use monitoring::MapFrame;
 pub use profile::{Pass, Profile};
 pub use snapshot::{Kinematics, Snapshot};
@@ -75,6 +76,10 @@ pub enum SolverError {
     NotRobin(String),
     #[error("conductance {} W/K for phase {name:?} is not allowed: expected {}", Num(*.value), limits::CONDUCTANCE.describe())]
     BadConductance { name: String, value: f64 },
+    #[error("phase {0:?} does not rotate (a MOVINGWALL with motion = {{ rotation = .. }} takes a speed)")]
+    NotRotating(String),
+    #[error("{what} rejected: {why}")]
+    BadOperatingPoint { what: String, why: String },
     /// The simulation went unstable; it stops before writing nonsense.
     #[error("unstable at t = {} s: particle {id} (phase {phase:?}) at ({x:.6e}, {y:.6e}, {z:.6e}) has {what}; {count} particle(s) affected. Reduce dt_factor, raise sound_speed or refine dx", crate::significant(*.time))]
     Unstable {
@@ -183,6 +188,9 @@ pub struct Solver {
     phase_cross: Vec<f64>,
     /// Heat-transfer maps on STL surfaces (`[[surface_output]]`), built on the drawn poses.
     maps: Vec<SurfaceMap>,
+    /// The speed of each rotating wall (by phase; `None` for phases that do not rotate), as
+    /// set from outside: the angle integrates the speed as it ramps.
+    spins: Vec<Option<Spin>>,
     /// Time spent per pass.
     profile: Profile,
 }
@@ -339,6 +347,7 @@ impl Solver {
             shift: Vec::new(),
             phase_cross: Vec::new(),
             maps: Vec::new(),
+            spins: Vec::new(),
             profile: Profile::default(),
             robin_t: Vec::new(),
             robin_g: Vec::new(),
@@ -351,6 +360,12 @@ impl Solver {
             energy_steps: 0,
             case,
         };
+        s.spins = s
+            .case
+            .phases
+            .iter()
+            .map(|ph| Spin::of(ph.motion.as_ref()))
+            .collect();
         if s.fluid.is_some() {
             // Only walls that move need their drawn positions (24 bytes a particle).
             if s.case.phases.iter().any(|ph| ph.motion.is_some()) {

@@ -13,12 +13,14 @@ impl Solver {
     /// velocities. Their accelerations follow in [`Self::fluid_forces`], after the sort.
     pub(super) fn move_walls(&mut self, t: f64) {
         self.wall_poses.clear();
-        self.wall_poses.extend(
-            self.case
-                .phases
-                .iter()
-                .map(|ph| ph.motion.as_ref().map(|m| m.pose(t))),
-        );
+        // A rotation's speed may have been set from outside: its spin has the angle.
+        self.wall_poses
+            .extend(self.case.phases.iter().zip(&self.spins).map(|(ph, spin)| {
+                match (ph.motion.as_ref(), spin) {
+                    (Some(m), Some(s)) => Some(s.pose(m, t)),
+                    (m, _) => m.map(|m| m.pose(t)),
+                }
+            }));
         let dom = &self.case.domain;
         for i in 0..self.parts.len() {
             let Some(pose) = &self.wall_poses[self.parts.phase[i] as usize] else {

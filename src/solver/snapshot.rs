@@ -45,6 +45,10 @@ pub struct Snapshot {
     pub kinematics: Option<Kinematics>,
     /// The surface maps' time integrals so far (their averages), in the case's order.
     pub surface_integrals: Vec<crate::surface_map::Integrals>,
+    /// Per phase, the speed of a rotating wall as set from outside.
+    pub spins: Vec<Option<super::Spin>>,
+    /// The body force on a moving fluid [m/s^2], as set from outside.
+    pub gravity: Option<[f64; 3]>,
 }
 
 impl Solver {
@@ -77,6 +81,8 @@ impl Solver {
                 }
             }),
             surface_integrals: self.maps.iter().map(|m| m.integrals.clone()).collect(),
+            spins: self.spins.clone(),
+            gravity: self.gravity(),
         }
     }
 
@@ -123,6 +129,26 @@ impl Solver {
         }
         if s.external.len() != self.case.phases.len() {
             return bad("Robin interfaces of another case".into());
+        }
+        let same_kind = s.spins.len() == self.spins.len()
+            && s.spins
+                .iter()
+                .zip(&self.spins)
+                .all(|(a, b)| a.is_some() == b.is_some());
+        if !same_kind || s.gravity.is_some() != self.fluid.is_some() {
+            return bad("rotating walls or a fluid of another case".into());
+        }
+        if let Some(spin) = s.spins.iter().flatten().find(|sp| !sp.is_valid()) {
+            return bad(format!("a wall spin {spin:?}"));
+        }
+        if let Some(g) = s
+            .gravity
+            .filter(|g| g.iter().any(|x| !limits::GRAVITY.contains(*x)))
+        {
+            return bad(format!(
+                "gravity {g:?} m/s^2, outside {}",
+                limits::GRAVITY.describe()
+            ));
         }
         if s.surface_integrals.len() != self.maps.len() {
             return bad("surface maps of another case".into());
@@ -259,6 +285,10 @@ impl Solver {
         self.wall_energy.copy_from_slice(&s.wall_energy);
         for (m, i) in self.maps.iter_mut().zip(&s.surface_integrals) {
             m.integrals.clone_from(i);
+        }
+        self.spins.clone_from(&s.spins);
+        if let (Some(f), Some(g)) = (&mut self.fluid, s.gravity) {
+            f.gravity = g;
         }
         for (p, [t, g, e]) in s.external.iter().enumerate() {
             (self.robin_t[p], self.robin_g[p], self.external_energy[p]) = (*t, *g, *e);

@@ -26,7 +26,7 @@ def rotor_model(rotor_fmu):
     return read_model_description(str(rotor_fmu))
 
 
-def test_moving_fmu_validates_with_the_static_variable_set(rotor_fmu, rotor_model):
+def test_moving_fmu_validates_with_its_operating_point_inputs(rotor_fmu, rotor_model):
     assert validate_fmu(str(rotor_fmu)) == []
     by_name = {v.name: v for v in rotor_model.modelVariables}
     # The fixed stator's temperature is an input, the evolving rotor's an output.
@@ -34,8 +34,15 @@ def test_moving_fmu_validates_with_the_static_variable_set(rotor_fmu, rotor_mode
     assert by_name["rotor.T"].causality == "output"
     for name in OUTPUTS:
         assert by_name[name].causality == "output", name
-    # Motion adds no variables: nothing names the rotation.
-    assert not [n for n in by_name if "rpm" in n or "velocity" in n]
+    # Motion adds the operating point, as inputs after every other variable: the rotor's
+    # speed and the body force (2D: x and y), starting from the case's values.
+    rpm, gx, gy = by_name["rotor.rpm"], by_name["gravity_x"], by_name["gravity_y"]
+    assert (rpm.causality, rpm.variability, rpm.unit) == ("input", "continuous", "rpm")
+    assert (gx.causality, gy.unit) == ("input", "m/s2")
+    assert "gravity_z" not in by_name
+    last = max(v.valueReference for v in rotor_model.modelVariables)
+    assert {rpm.valueReference, gx.valueReference, gy.valueReference} == {last - 2, last - 1, last}
+    assert not [n for n in by_name if "velocity" in n]
 
 
 def test_stator_temperature_input_drives_the_heat_flow(rotor_fmu):
