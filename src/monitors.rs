@@ -186,6 +186,8 @@ pub struct Monitors {
     pub stored_energy: f64,
     pub walls: Vec<WallMonitor>,
     pub fluids: Vec<FluidMonitor>,
+    /// Per temperature region: its name and the heat it has put into the fluid [J].
+    pub holds: Vec<(String, f64)>,
 }
 
 impl Monitors {
@@ -209,6 +211,9 @@ impl Monitors {
                 c.push(format!("{}.{k}", f.name));
             }
         }
+        for (name, _) in &self.holds {
+            c.push(format!("{name}.E"));
+        }
         c
     }
 
@@ -230,6 +235,7 @@ impl Monitors {
         for f in &self.fluids {
             v.extend([f.t_mean, f.t_min, f.t_max]);
         }
+        v.extend(self.holds.iter().map(|h| h.1));
         v
     }
 

@@ -356,6 +356,9 @@ fn run(path: &Path, output: Option<PathBuf>, quiet: bool) -> Result<()> {
             f.t_max
         );
     }
+    for (name, e) in &m.holds {
+        say!("  region {name:<14} E = {e:+.4e} J (heat it has put into the fluid)");
+    }
     say!(
         "wrote {}/monitors.csv and {} VTK files (particles.pvd)",
         out_dir.display(),

@@ -21,6 +21,30 @@ pub struct CaseFile {
     pub limits: Option<LimitsFile>,
     #[serde(default, rename = "surface_output")]
     pub surface_outputs: Vec<Spanned<SurfaceOutputFile>>,
+    #[serde(default, rename = "temperature_region")]
+    pub temperature_regions: Vec<Spanned<TemperatureRegionFile>>,
+}
+
+/// `[[temperature_region]]`: a box or cylinder where a fluid is held at a temperature.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TemperatureRegionFile {
+    pub name: Spanned<String>,
+    pub phase: Spanned<String>,
+    pub shape: Spanned<ShapeKind>,
+    #[serde(default)]
+    pub lo: Option<Spanned<Vec<f64>>>,
+    #[serde(default)]
+    pub hi: Option<Spanned<Vec<f64>>>,
+    #[serde(default)]
+    pub center: Option<Spanned<Vec<f64>>>,
+    #[serde(default)]
+    pub radius: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub axis: Option<Spanned<AxisName>>,
+    #[serde(default)]
+    pub length: Option<Spanned<f64>>,
+    pub temperature: Spanned<f64>,
 }
 
 /// `[[surface_output]]`: a heat-transfer map of a wall on an STL surface.

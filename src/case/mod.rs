@@ -467,6 +467,19 @@ impl Shape {
     }
 }
 
+/// A heater or cooler in a fluid's path (nanoFluidX's temperature region): every particle of
+/// `phase` inside `shape` is set to `temperature` at each energy step, and the heat that takes
+/// is counted as the region's own (FMI output `R.Q`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TemperatureRegion {
+    pub name: String,
+    pub phase: usize,
+    /// A box or a cylinder.
+    pub shape: Shape,
+    /// [K] (the FMI input `R.T` as a model runs).
+    pub temperature: f64,
+}
+
 #[derive(Debug, Clone)]
 pub struct Region {
     /// Index into [`Case::phases`]; for CSV regions the phase column decides.
@@ -499,6 +512,8 @@ pub struct Case {
     pub limits: crate::limits::Limits,
     /// Heat-transfer maps on STL surfaces (`[[surface_output]]`).
     pub surface_outputs: Vec<crate::surface_map::SurfaceOutput>,
+    /// Where a fluid is held at a temperature (`[[temperature_region]]`).
+    pub temperature_regions: Vec<TemperatureRegion>,
     /// Every file the case refers to, in the order met (packaging copies them).
     pub files: Vec<FileRef>,
     /// Where keys that later stages report on sit in the case file (`region[2]`,

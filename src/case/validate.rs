@@ -11,6 +11,7 @@ use super::{Axis, Case, Domain, Expr, Field, Output, Phase, PhaseKind, Region, S
 use crate::limits::{self, Limits, Range};
 use crate::Num;
 
+mod hold;
 mod stl;
 use stl::stl_region;
 
@@ -731,6 +732,25 @@ pub(super) fn validate(
         )?);
     }
 
+    let mut temperature_regions = Vec::with_capacity(raw.temperature_regions.len());
+    for (i, t) in raw.temperature_regions.iter().enumerate() {
+        let held = hold::temperature_region(&r, &mut ctx, i, t, &phases, &simulation, &domain)?;
+        if temperature_regions
+            .iter()
+            .any(|h: &super::TemperatureRegion| h.name == held.name)
+        {
+            return Err(r.at(
+                span(&t.get_ref().name),
+                format!("temperature_region[{i}].name"),
+                format!(
+                    "{:?} is already used by another temperature region",
+                    held.name
+                ),
+            ));
+        }
+        temperature_regions.push(held);
+    }
+
     Ok(Case {
         simulation,
         output,
@@ -739,6 +759,7 @@ pub(super) fn validate(
         regions,
         limits,
         surface_outputs,
+        temperature_regions,
         files: ctx.files,
         locations: ctx.locations,
         base_dir: base_dir.to_path_buf(),

@@ -165,6 +165,7 @@ pub struct FmuState {
 struct Energies {
     walls: Vec<f64>,
     external: Vec<f64>,
+    holds: Vec<f64>,
 }
 
 pub struct Instance {
@@ -286,7 +287,7 @@ impl Instance {
             self.inputs[v.vr as usize] = match (v.causality, v.role) {
                 (Causality::Input, Role::WallHeatIn(_) | Role::WallGExt(_)) => 0.0,
                 (Causality::Input, Role::WallTExt(p)) => self.base_case.phases[p].temp_0,
-                (Causality::Input, Role::WallRpm(_) | Role::Gravity(_)) => {
+                (Causality::Input, Role::WallRpm(_) | Role::Gravity(_) | Role::HoldT(_)) => {
                     v.start.expect("operating-point inputs start from the case")
                 }
                 _ => f64::NAN, // wall temperatures follow temp_0 until set
@@ -394,12 +395,16 @@ impl Instance {
                     solver.set_rotation_speed(name, self.inputs[v.vr as usize], 0.0)
                 }
                 Role::Gravity(_) => solver.set_gravity(self.gravity_input()),
+                Role::HoldT(k) => {
+                    let name = &self.base_case.temperature_regions[k].name;
+                    solver.set_hold_temperature(name, self.inputs[v.vr as usize])
+                }
                 _ => Ok(()),
             };
             r.map_err(|e| CallError::failed(e.to_string()))?;
             let name = &self.base_case.phases[match v.role {
                 Role::WallT(p) | Role::WallHeatIn(p) | Role::WallTExt(p) | Role::WallGExt(p) => p,
-                Role::WallRpm(_) | Role::Gravity(_) => continue,
+                Role::WallRpm(_) | Role::Gravity(_) | Role::HoldT(_) => continue,
                 _ => unreachable!("only walls and the operating point have inputs"),
             }]
             .name;
@@ -479,7 +484,12 @@ impl Instance {
                 | Role::WallGExt(_)
                 | Role::WallRpm(_)
                 | Role::Gravity(_)
+                | Role::HoldT(_)
                 | Role::Param(..) => continue,
+                Role::HoldQ(k) => match step {
+                    Some((before, h)) => (solver.hold_energies()[k] - before.holds[k]) / h,
+                    None => 0.0,
+                },
                 Role::WallQExt(p) => match step {
                     Some((before, h)) => (solver.external_energies()[p] - before.external[p]) / h,
                     None => solver.external_heat_flow(p),
@@ -714,6 +724,15 @@ impl Instance {
                     }
                     self.inputs[*vr as usize] = x;
                 }
+                Role::HoldT(k) => {
+                    self.inputs[*vr as usize] = x;
+                    if let Some(solver) = &mut self.solver {
+                        let name = &self.base_case.temperature_regions[k].name;
+                        solver
+                            .set_hold_temperature(name, x)
+                            .map_err(|e| CallError::refused(e.to_string()))?;
+                    }
+                }
                 Role::Gravity(_) => {
                     self.inputs[*vr as usize] = x;
                     let g = self.gravity_input();
@@ -792,6 +811,7 @@ impl Instance {
         let before = Energies {
             walls: solver.wall_energies().to_vec(),
             external: solver.external_energies().to_vec(),
+            holds: solver.hold_energies().to_vec(),
         };
         // By the step itself, not to t + h: the substeps are the same from any start time.
         let substeps = solver.advance_by(h).map_err(|e| {

@@ -57,6 +57,9 @@ pub enum Role {
     WallRpm(usize),
     /// Body force on the fluid along one axis (input).
     Gravity(usize),
+    /// A temperature region's temperature (input) and heat into the fluid (output).
+    HoldT(usize),
+    HoldQ(usize),
 }
 
 impl Role {
@@ -74,6 +77,7 @@ impl Role {
             Role::WallGExt(_) => limits::CONDUCTANCE,
             Role::WallRpm(_) => limits::RPM,
             Role::Gravity(_) => limits::GRAVITY,
+            Role::HoldT(_) => limits::TEMPERATURE,
             Role::Param(_, Property::HeatCap) => limits::HEAT_CAP,
             Role::Param(_, Property::HeatCond) => limits::HEAT_COND,
             _ => limits::TEMPERATURE,
@@ -322,6 +326,27 @@ pub fn variables(case: &Case) -> Vec<Variable> {
                 Role::Gravity(a),
             );
         }
+    }
+    for (k, r) in case.temperature_regions.iter().enumerate() {
+        let n = &r.name;
+        add(
+            format!("{n}.T"),
+            format!(
+                "Temperature that region {n} holds its fluid at (a heater or cooler in the flow)"
+            ),
+            Input,
+            "K",
+            Some(r.temperature),
+            Role::HoldT(k),
+        );
+        add(
+            format!("{n}.Q"),
+            format!("Heat region {n} puts into the fluid (negative: takes out), averaged over the last communication step"),
+            Output,
+            "W",
+            None,
+            Role::HoldQ(k),
+        );
     }
     vars
 }

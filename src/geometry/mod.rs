@@ -78,6 +78,16 @@ fn region_bounds(
     Some((lo, hi))
 }
 
+/// Axis-aligned bounding box of a box, cylinder or sphere.
+pub fn shape_bounds(shape: &Shape, dim: usize) -> ([f64; 3], [f64; 3]) {
+    bounds(shape, dim).unwrap_or(([f64::NEG_INFINITY; 3], [f64::INFINITY; 3]))
+}
+
+/// Whether `p` lies in `shape` (on its surface counts; CSV shapes hold nothing).
+pub fn contains(shape: &Shape, p: [f64; 3], dim: usize) -> bool {
+    depth(shape, p, dim, [false; 3]).is_some_and(|d| d >= 0.0)
+}
+
 /// Axis-aligned bounding box of a shape.
 fn bounds(shape: &Shape, dim: usize) -> Option<([f64; 3], [f64; 3])> {
     match shape {

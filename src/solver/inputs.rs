@@ -296,6 +296,25 @@ impl Solver {
         Ok(())
     }
 
+    /// Sets the temperature a temperature region holds [K].
+    pub fn set_hold_temperature(&mut self, name: &str, t: f64) -> Result<(), SolverError> {
+        let k = self
+            .case
+            .temperature_regions
+            .iter()
+            .position(|r| r.name == name)
+            .ok_or_else(|| SolverError::UnknownPhase(name.to_string()))?;
+        check_temperature(name, t)?;
+        self.hold_temp[k] = t;
+        Ok(())
+    }
+
+    /// Heat each temperature region has put into its fluid since the start [J] (negative for
+    /// a cooler), in the case's order.
+    pub fn hold_energies(&self) -> &[f64] {
+        &self.hold_energy
+    }
+
     /// The body force on the fluid [m/s^2] (`None` for a fluid at rest).
     pub fn gravity(&self) -> Option<[f64; 3]> {
         self.fluid.as_ref().map(|f| f.gravity)

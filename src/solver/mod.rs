@@ -191,6 +191,10 @@ pub struct Solver {
     /// The speed of each rotating wall (by phase; `None` for phases that do not rotate), as
     /// set from outside: the angle integrates the speed as it ramps.
     spins: Vec<Option<Spin>>,
+    /// Temperature regions: the temperature each holds now (set from outside) [K] and the
+    /// heat it has put into the fluid since the start [J].
+    hold_temp: Vec<f64>,
+    hold_energy: Vec<f64>,
     /// Time spent per pass.
     profile: Profile,
 }
@@ -348,6 +352,8 @@ impl Solver {
             phase_cross: Vec::new(),
             maps: Vec::new(),
             spins: Vec::new(),
+            hold_temp: Vec::new(),
+            hold_energy: Vec::new(),
             profile: Profile::default(),
             robin_t: Vec::new(),
             robin_g: Vec::new(),
@@ -366,6 +372,13 @@ impl Solver {
             .iter()
             .map(|ph| Spin::of(ph.motion.as_ref()))
             .collect();
+        s.hold_temp = s
+            .case
+            .temperature_regions
+            .iter()
+            .map(|r| r.temperature)
+            .collect();
+        s.hold_energy = vec![0.0; s.hold_temp.len()];
         if s.fluid.is_some() {
             // Only walls that move need their drawn positions (24 bytes a particle).
             if s.case.phases.iter().any(|ph| ph.motion.is_some()) {

@@ -134,6 +134,13 @@ impl Solver {
             stored_energy: self.parts.stored_energy(),
             walls,
             fluids,
+            holds: self
+                .case
+                .temperature_regions
+                .iter()
+                .zip(&self.hold_energy)
+                .map(|(r, e)| (r.name.clone(), *e))
+                .collect(),
         }
     }
 

@@ -49,6 +49,8 @@ pub struct Snapshot {
     pub spins: Vec<Option<super::Spin>>,
     /// The body force on a moving fluid [m/s^2], as set from outside.
     pub gravity: Option<[f64; 3]>,
+    /// Per temperature region: the temperature it holds [K] and the heat it has given [J].
+    pub holds: Vec<[f64; 2]>,
 }
 
 impl Solver {
@@ -83,6 +85,12 @@ impl Solver {
             surface_integrals: self.maps.iter().map(|m| m.integrals.clone()).collect(),
             spins: self.spins.clone(),
             gravity: self.gravity(),
+            holds: self
+                .hold_temp
+                .iter()
+                .zip(&self.hold_energy)
+                .map(|(t, e)| [*t, *e])
+                .collect(),
         }
     }
 
@@ -148,6 +156,20 @@ impl Solver {
             return bad(format!(
                 "gravity {g:?} m/s^2, outside {}",
                 limits::GRAVITY.describe()
+            ));
+        }
+        if s.holds.len() != self.hold_temp.len() {
+            return bad("temperature regions of another case".into());
+        }
+        if let Some([t, e]) = s
+            .holds
+            .iter()
+            .find(|[t, e]| !(limits::TEMPERATURE.contains(*t) && e.is_finite()))
+        {
+            return bad(format!(
+                "a temperature region at {} K, {} J",
+                Num(*t),
+                Num(*e)
             ));
         }
         if s.surface_integrals.len() != self.maps.len() {
@@ -287,6 +309,9 @@ impl Solver {
             m.integrals.clone_from(i);
         }
         self.spins.clone_from(&s.spins);
+        for (k, [t, e]) in s.holds.iter().enumerate() {
+            (self.hold_temp[k], self.hold_energy[k]) = (*t, *e);
+        }
         if let (Some(f), Some(g)) = (&mut self.fluid, s.gravity) {
             f.gravity = g;
         }

@@ -67,6 +67,7 @@ impl Solver {
         self.conduction_sweep(dt);
         self.accumulate_maps(dt);
         self.robin_exchange(dt);
+        self.hold_temperatures();
         // Wall energy from the same pair terms and temperatures as the update, so the
         // budget closes to round-off: Q_w = -sum_{j in w} cross_j.
         if self.is_moving() {
@@ -113,6 +114,27 @@ impl Solver {
             let t = (t_star + dt * a * self.robin_t[ph]) / (1.0 + dt * a);
             self.temp_next[i] = t;
             self.external_energy[ph] += c * (t - t_star);
+        }
+    }
+
+    /// The temperature regions, on the temperatures the step produced: each particle of the
+    /// region's fluid inside it is set to the region's temperature, and the heat that takes
+    /// (`m cp (T_hold - T)`) is the region's, so the budget closes to round-off.
+    pub(super) fn hold_temperatures(&mut self) {
+        let dim = self.case.simulation.dimension;
+        for (k, r) in self.case.temperature_regions.iter().enumerate() {
+            let p = &self.parts;
+            let mut heat = 0.0;
+            for i in 0..p.len() {
+                if p.phase[i] as usize != r.phase
+                    || !crate::geometry::contains(&r.shape, p.position(i), dim)
+                {
+                    continue;
+                }
+                heat += p.capacity(i) * (self.hold_temp[k] - self.temp_next[i]);
+                self.temp_next[i] = self.hold_temp[k];
+            }
+            self.hold_energy[k] += heat;
         }
     }
 
