@@ -523,7 +523,8 @@ fn a_sphere_cools_alike_from_its_stl_and_from_the_built_in_shape() {
             alpha * t / (r * r),
             100.0 * (e - exact)
         );
-        // R = 10 dx: the fixed-temperature skin acts about 1.5 spacings beyond R (the error
+        // R = 10 dx: the fixed-temperature skin acts as a surface at its first layer, half a
+        // spacing beyond R, and the initial jump is smoothed over a kernel support (the error
         // is first order: +7.9 % here, +3.9 % at R = 20 dx), so the bar is loose; the
         // comparison that matters is the next one.
         assert!(e > exact && e - exact < 0.1, "{e} {exact}");
