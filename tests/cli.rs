@@ -50,6 +50,22 @@ fn check_of_a_moving_case_reports_its_thermal_bounds_and_energy_spacing() {
     assert!(text.contains("moving fluid: first step"), "{text}");
 }
 
+#[test]
+fn check_of_the_cad_example_shows_its_parts_as_placed_and_its_maps() {
+    let text = stdout_of(tool().args(["check", "examples/gearbox_stl.toml"]));
+    assert!(
+        text.contains("housing_cavity.stl: 5740 triangles")
+            && text.contains("from (0, 0, 0) to (0.12, 0.03, 0.1), layers outside"),
+        "{text}"
+    );
+    assert!(text.contains("spur_gear.stl: 5712 triangles"), "{text}");
+    assert!(
+        text.contains("surface map \"housing\": phase \"housing\"")
+            && text.contains("averaged over [0.01, 0.05] s"),
+        "{text}"
+    );
+}
+
 /// Reads a VTU file back: number of points and the decoded `temperature` array.
 fn read_vtu(path: &std::path::Path) -> (usize, Vec<f64>) {
     let xml = std::fs::read_to_string(path).unwrap();

@@ -205,6 +205,42 @@ fn check(path: &Path, iterations: usize) -> Result<()> {
         };
         say!("  {name:<20} {:<10} {n:>10}{mode}", phase.kind.as_str());
     }
+    // The CAD parts as placed: a wrong unit or placement shows here first.
+    for (i, r) in solver.case().regions.iter().enumerate() {
+        if let sph_thermal::case::Shape::Stl { mesh, outside } = &r.shape {
+            say!(
+                "  region[{i}] {}: {} triangles, {:.4e} m^2, {:.4e} m^3, from {} to {}{}",
+                mesh.file.display(),
+                mesh.triangles.len(),
+                mesh.area,
+                mesh.volume,
+                sph_thermal::geometry::stl::point(mesh.lo),
+                sph_thermal::geometry::stl::point(mesh.hi),
+                if *outside { ", layers outside" } else { "" }
+            );
+        }
+    }
+    for o in &solver.case().surface_outputs {
+        say!(
+            "surface map {:?}: phase {:?} on {} ({} triangles), every {} s, averaged over [{}, {}] s",
+            o.name,
+            solver.case().phases[o.phase].name,
+            o.mesh.file.display(),
+            o.mesh.triangles.len(),
+            o.interval,
+            o.average.0,
+            o.average.1
+        );
+    }
+    for t in &solver.case().temperature_regions {
+        say!(
+            "temperature region {:?}: {} at {} K ({:?})",
+            t.name,
+            solver.case().phases[t.phase].name,
+            t.temperature,
+            t.shape.name()
+        );
+    }
     if !sim.energy_transport {
         say!("energy_transport = false: the energy equation is not solved");
     } else {
