@@ -1,5 +1,6 @@
 //! The project's own fuzzing, on stable Rust, bounded in time so CI runs it: case files
-//! (mutated examples and generated ones) through validation and set-up, serialised FMU states
+//! (mutated examples and generated ones) through validation and set-up, STL files (mutated
+//! bytes of the example gear) through reading, checking, filling and mapping, serialised FMU states
 //! (truncated, bit-flipped, random, edited and re-checksummed) through restore, and random FMI
 //! call sequences through the exported functions.
 //!
@@ -456,6 +457,99 @@ fn fuzz_case_files() {
     }
     println!("fuzz cases: {replayed} corpus inputs replayed");
     tally.report("cases");
+}
+
+// ---------------------------------------------------------------------------------------
+// STL files
+
+/// A small 3D case that fills `part.stl` (in `dir`) as a wall in oil and maps it.
+fn stl_case(dir: &Path) -> (String, PathBuf) {
+    let text = "[simulation]\ndimension = 3\ndx = 0.02\nend_time = 1.0\nenergy_transport = true\n\
+        [domain]\nlo = [0.0, 0.0, 0.0]\nhi = [0.4, 0.4, 0.4]\n\
+        [[phase]]\nname = \"oil\"\ntype = \"FLUID\"\nrho_0 = 850.0\ntemp_0 = 300.0\nheat_cap = 2000.0\nheat_cond = 0.15\n\
+        [[phase]]\nname = \"part\"\ntype = \"WALL\"\nrho_0 = 7800.0\ntemp_0 = 400.0\nheat_cap = 500.0\nheat_cond = 40.0\n\
+        [[region]]\nphase = \"oil\"\nshape = \"box\"\nlo = [0.0, 0.0, 0.0]\nhi = [0.4, 0.4, 0.4]\n\
+        [[region]]\nphase = \"part\"\nshape = \"stl\"\nfile = \"part.stl\"\nunits = \"mm\"\n\
+        [[surface_output]]\nphase = \"part\"\ninterval = 0.5\n";
+    (text.to_string(), dir.to_path_buf())
+}
+
+/// Mutates an STL file's bytes: bit flips, truncation or growth, a triangle count that lies,
+/// coordinates replaced by values that have broken geometry code (NaN, inf, 1e38, subnormals,
+/// a corner moved onto another).
+fn mutate_stl(rng: &mut fastrand::Rng, base: &[u8]) -> Vec<u8> {
+    let mut b = base.to_vec();
+    let floats = [
+        f32::NAN,
+        f32::INFINITY,
+        -f32::INFINITY,
+        1e38,
+        -1e38,
+        1e-40,
+        0.0,
+        -0.0,
+        1e6,
+    ];
+    for _ in 0..rng.usize(1..4) {
+        match rng.u8(0..6) {
+            0 => {
+                let i = rng.usize(0..b.len());
+                b[i] ^= 1 << rng.u8(0..8);
+            }
+            1 => b.truncate(rng.usize(0..b.len())),
+            2 if b.len() >= 84 => {
+                let n = [0u32, 1, 11, 13, u32::MAX, 1 << 30][rng.usize(0..6)];
+                b[80..84].copy_from_slice(&n.to_le_bytes());
+            }
+            3 if b.len() > 84 + 50 => {
+                // One coordinate of one triangle.
+                let t = rng.usize(0..(b.len() - 84) / 50);
+                let at = 84 + 50 * t + 12 + 4 * rng.usize(0..9);
+                let x = floats[rng.usize(0..floats.len())];
+                b[at..at + 4].copy_from_slice(&x.to_le_bytes());
+            }
+            4 if b.len() > 84 + 100 => {
+                // A corner copied onto another (degenerate or flipped triangles).
+                let t = rng.usize(0..(b.len() - 84) / 50);
+                let (from, to) = (rng.usize(0..3), rng.usize(0..3));
+                let start = 84 + 50 * t + 12;
+                let v: Vec<u8> = b[start + 12 * from..start + 12 * from + 12].to_vec();
+                b[start + 12 * to..start + 12 * to + 12].copy_from_slice(&v);
+            }
+            _ => {
+                let extra = rng.usize(0..200);
+                b.extend((0..extra).map(|_| rng.u8(..)));
+            }
+        }
+    }
+    b
+}
+
+#[test]
+fn fuzz_stl_files() {
+    small_limits();
+    let mut rng = rng();
+    let mut tally = Tally::default();
+    let dir = tempfile::tempdir().unwrap();
+    let base = std::fs::read(Path::new(ROOT).join("examples/stl/spur_gear.stl")).unwrap();
+    // The example gear (millimetres) inside a 0.4 m box; every later input a mutation of it.
+    let t0 = Instant::now();
+    let mut n = 0u64;
+    while t0.elapsed() < budget() {
+        n += 1;
+        let sub = dir.path().join(format!("{n}"));
+        std::fs::create_dir_all(&sub).unwrap();
+        let bytes = if n == 1 {
+            base.clone()
+        } else {
+            mutate_stl(&mut rng, &base)
+        };
+        std::fs::write(sub.join("part.stl"), &bytes).unwrap();
+        let (text, at) = stl_case(&sub);
+        trial(&mut tally, "stl", &bytes, move || try_case(text, at));
+        let _ = std::fs::remove_dir_all(&sub);
+    }
+    tally.report("stl");
 }
 
 // ---------------------------------------------------------------------------------------
