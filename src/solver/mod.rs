@@ -228,7 +228,7 @@ impl Solver {
                 ),
             ));
         }
-        let mut s = Self::with_particles(case, parts);
+        let s = Self::with_particles(case, parts);
         s.check_time_step()?;
         for (pi, p) in s.case.phases.iter().enumerate().filter(|(_, p)| p.robin) {
             if s.outer_area[pi] == 0.0 {
@@ -244,7 +244,6 @@ impl Solver {
             }
         }
         s.check_hydrostatic_start()?;
-        s.build_maps();
         Ok(s)
     }
 
@@ -404,6 +403,7 @@ impl Solver {
             f.laplacian_scale = scale;
         }
         s.fluid_forces();
+        s.build_maps();
         s
     }
 
