@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::fmi::{fmu_of, load, ready, serialized};
+use common::fmi::{fmu_of, instantiate, load, ready, serialized};
 use sph_thermal::fmi2::exports::*;
 use sph_thermal::fmi2::fmu_state;
 use sph_thermal::fmi2::model_description::guid;
@@ -182,6 +182,27 @@ fn a_speed_change_is_taken_at_a_constant_acceleration_over_the_step() {
             fmi2SetReal(c, [speed].as_ptr(), 1, [149.0].as_ptr()),
             fmi2OK
         );
+        fmi2FreeInstance(c);
+        // Before the first step a speed is a start value, not a change: 150 rpm is taken at
+        // once (the tip bound still holds: 0.2 m/s, half the speed of sound, at 191 rpm).
+        let c = instantiate(&fmu);
+        assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), fmi2OK);
+        assert_eq!(
+            fmi2SetReal(c, [speed].as_ptr(), 1, [150.0].as_ptr()),
+            fmi2OK
+        );
+        assert_eq!(fmi2EnterInitializationMode(c), fmi2OK);
+        assert_eq!(
+            fmi2SetReal(c, [speed].as_ptr(), 1, [170.0].as_ptr()),
+            fmi2OK
+        );
+        assert_eq!(
+            fmi2SetReal(c, [speed].as_ptr(), 1, [200.0].as_ptr()),
+            fmi2Error
+        );
+        assert_eq!(fmi2ExitInitializationMode(c), fmi2OK);
+        let spin = state_of(c, &text).spins[case.phase_index("rotor").unwrap()].unwrap();
+        assert!((spin.at(0.0).1 - w(170.0)).abs() < 1e-12 && spin.alpha == 0.0);
         fmi2FreeInstance(c);
     }
 }

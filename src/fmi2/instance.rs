@@ -715,12 +715,17 @@ impl Instance {
                     }
                 }
                 Role::WallRpm(p) => {
-                    // Checked against the speed the wall holds now; reached over the next step.
-                    if let Some(solver) = &self.solver {
+                    // Before the first step a start value, taken at once; after, checked
+                    // against the speed the wall holds now and reached over the next step.
+                    let started = self.state == State::StepComplete;
+                    if let Some(solver) = &mut self.solver {
                         let name = &self.base_case.phases[p].name;
-                        solver
-                            .check_rotation_speed(name, x)
-                            .map_err(|e| CallError::refused(e.to_string()))?;
+                        let r = if started {
+                            solver.check_rotation_speed(name, x, true)
+                        } else {
+                            solver.set_rotation_speed(name, x, 0.0)
+                        };
+                        r.map_err(|e| CallError::refused(e.to_string()))?;
                     }
                     self.inputs[*vr as usize] = x;
                 }

@@ -197,7 +197,7 @@ impl Solver {
     }
 
     /// Sets the speed of a rotating wall to `rpm`, reached by a constant angular acceleration
-    /// over the next `ramp` seconds from the speed it has now (a system model's speed, held
+    /// over the next `ramp` seconds (at once for 0) from the speed it has now (a system model's speed, held
     /// over a communication step, becomes a continuous speed with a finite acceleration, which
     /// the wall's boundary condition takes in). Refused: a speed outside the case file's range,
     /// a change larger than the rotation's `max_rpm_step`, and a wall tip faster than half the
@@ -208,7 +208,7 @@ impl Solver {
         rpm: f64,
         ramp: f64,
     ) -> Result<(), SolverError> {
-        self.check_rotation_speed(name, rpm)?;
+        self.check_rotation_speed(name, rpm, ramp > 0.0)?;
         let what = format!("{name}.rpm = {}", crate::Num(rpm));
         if !(ramp.is_finite() && ramp >= 0.0) {
             return Err(SolverError::BadOperatingPoint {
@@ -242,8 +242,14 @@ impl Solver {
     }
 
     /// Whether [`Self::set_rotation_speed`] would take `rpm` now (the same checks, nothing
-    /// changed).
-    pub fn check_rotation_speed(&self, name: &str, rpm: f64) -> Result<(), SolverError> {
+    /// changed). `stepped`: a change over a step, bounded by `max_rpm_step`; a speed taken at
+    /// once (a start value, ramp 0) is not.
+    pub fn check_rotation_speed(
+        &self,
+        name: &str,
+        rpm: f64,
+        stepped: bool,
+    ) -> Result<(), SolverError> {
         let pi = self.phase_named(name)?;
         let spin = self.spins[pi].ok_or_else(|| SolverError::NotRotating(name.to_string()))?;
         let what = format!("{name}.rpm = {}", crate::Num(rpm));
@@ -262,7 +268,7 @@ impl Solver {
             return Err(SolverError::NotRotating(name.to_string()));
         };
         let now_rpm = spin.target() * 60.0 / std::f64::consts::TAU;
-        if (rpm - now_rpm).abs() > *max_rpm_step * (1.0 + 1e-12) {
+        if stepped && (rpm - now_rpm).abs() > *max_rpm_step * (1.0 + 1e-12) {
             return Err(bad(format!(
                 "a change of {} rpm from {} rpm in one step, past the rotation's max_rpm_step \
                  of {} rpm",
