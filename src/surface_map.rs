@@ -58,6 +58,17 @@ pub struct MapValues {
     pub htc: Vec<f64>,
 }
 
+impl MapValues {
+    fn zeros(n: usize) -> Self {
+        MapValues {
+            q: vec![0.0; n],
+            t_surface: vec![0.0; n],
+            t_ref: vec![0.0; n],
+            htc: vec![0.0; n],
+        }
+    }
+}
+
 /// The time integrals of a map over its window so far.
 #[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct Integrals {
@@ -99,6 +110,8 @@ pub struct SurfaceMap {
     /// Areas of the triangles [m^2].
     pub area: Vec<f64>,
     pub integrals: Integrals,
+    /// The sums of the last energy step (buffers reused step to step).
+    scratch: Sums,
 }
 
 /// Points on triangle `(a, b, c)` about `s` apart, each with its share of the area (the
@@ -235,6 +248,7 @@ impl SurfaceMap {
             weight,
             area,
             integrals: Integrals::default(),
+            scratch: Sums::default(),
         }
     }
 
@@ -245,14 +259,24 @@ impl SurfaceMap {
     /// Per-triangle sums over the wall's particles: `exchange(i)` for particle index `i` of
     /// id `ids[i]` (`None` for particles of other phases).
     pub fn gather(&self, ids: &[u32], exchange: impl Fn(usize) -> Option<Exchange>) -> Sums {
+        let mut s = Sums::default();
+        self.gather_into(&mut s, ids, exchange);
+        s
+    }
+
+    /// [`Self::gather`] into `s`, reusing its buffers.
+    fn gather_into(&self, s: &mut Sums, ids: &[u32], exchange: impl Fn(usize) -> Option<Exchange>) {
         let nt = self.triangles();
-        let mut s = Sums {
-            heat: vec![0.0; nt],
-            conductance: vec![0.0; nt],
-            conductance_temp: vec![0.0; nt],
-            weight: vec![0.0; nt],
-            weight_temp: vec![0.0; nt],
-        };
+        for v in [
+            &mut s.heat,
+            &mut s.conductance,
+            &mut s.conductance_temp,
+            &mut s.weight,
+            &mut s.weight_temp,
+        ] {
+            v.clear();
+            v.resize(nt, 0.0);
+        }
         for (i, &id) in ids.iter().enumerate() {
             let id = id as usize;
             if id + 1 >= self.first.len() || self.first[id] == self.first[id + 1] {
@@ -268,7 +292,21 @@ impl SurfaceMap {
                 s.weight_temp[t] += w * e.temp;
             }
         }
-        s
+    }
+
+    /// Gathers the sums of an energy step over `[t0, t1]` (as [`Self::gather`]) and adds them
+    /// to the averages, in buffers kept between steps.
+    pub fn accumulate_step(
+        &mut self,
+        ids: &[u32],
+        exchange: impl Fn(usize) -> Option<Exchange>,
+        t0: f64,
+        t1: f64,
+    ) {
+        let mut s = std::mem::take(&mut self.scratch);
+        self.gather_into(&mut s, ids, exchange);
+        self.accumulate(&s, t0, t1);
+        self.scratch = s;
     }
 
     /// Surface temperature and temperature difference of triangle `t` from `s`.
@@ -286,12 +324,7 @@ impl SurfaceMap {
     /// The map of one instant.
     pub fn values(&self, s: &Sums) -> MapValues {
         let nt = self.triangles();
-        let mut v = MapValues {
-            q: vec![0.0; nt],
-            t_surface: vec![0.0; nt],
-            t_ref: vec![0.0; nt],
-            htc: vec![0.0; nt],
-        };
+        let mut v = MapValues::zeros(nt);
         for t in 0..nt {
             let (ts, excess) = Self::temperatures(s, t);
             v.q[t] = s.heat[t] / self.area[t];
@@ -304,7 +337,7 @@ impl SurfaceMap {
 
     /// Adds the part of the interval `[t0, t1]` (over which the sums `s` held) that lies in
     /// the averaging window.
-    pub fn accumulate(&mut self, s: &Sums, t0: f64, t1: f64) {
+    fn accumulate(&mut self, s: &Sums, t0: f64, t1: f64) {
         let (w0, w1) = self.output.average;
         let dt = t1.min(w1) - t0.max(w0);
         if dt <= 0.0 {
@@ -336,12 +369,7 @@ impl SurfaceMap {
             return None;
         }
         let nt = self.triangles();
-        let mut v = MapValues {
-            q: vec![0.0; nt],
-            t_surface: vec![0.0; nt],
-            t_ref: vec![0.0; nt],
-            htc: vec![0.0; nt],
-        };
+        let mut v = MapValues::zeros(nt);
         for t in 0..nt {
             let q = i.heat[t] / (i.time * self.area[t]);
             let excess = i.excess[t] / i.time;

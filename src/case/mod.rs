@@ -573,6 +573,21 @@ impl Case {
         self.phases.iter().position(|p| p.name == name)
     }
 
+    /// The STL meshes of the case's regions and surface maps, each once (they may share one).
+    pub fn meshes(&self) -> Vec<&crate::geometry::stl::SharedMesh> {
+        let mut meshes: Vec<&crate::geometry::stl::SharedMesh> = Vec::new();
+        let shapes = self.regions.iter().filter_map(|r| match &r.shape {
+            Shape::Stl { mesh, .. } => Some(mesh),
+            _ => None,
+        });
+        for m in shapes.chain(self.surface_outputs.iter().map(|o| &o.mesh)) {
+            if !meshes.iter().any(|k| std::sync::Arc::ptr_eq(&k.0, &m.0)) {
+                meshes.push(m);
+            }
+        }
+        meshes
+    }
+
     /// Output directory resolved against the case's directory.
     pub fn output_dir(&self) -> PathBuf {
         self.base_dir.join(&self.output.directory)

@@ -986,6 +986,83 @@ fn validate_domain(r: &Reporter, raw: &CaseFile, sim: &Simulation) -> Result<Dom
     Ok(Domain { lo, hi, periodic })
 }
 
+/// The keys of the built-in shapes, from a region or a temperature region.
+struct ShapeKeys<'a> {
+    lo: Option<&'a Spanned<Vec<f64>>>,
+    hi: Option<&'a Spanned<Vec<f64>>>,
+    center: Option<&'a Spanned<Vec<f64>>>,
+    radius: Option<&'a Spanned<f64>>,
+    axis: Option<&'a Spanned<AxisName>>,
+    length: Option<&'a Spanned<f64>>,
+}
+
+/// A box, cylinder or sphere from its keys (`key(k)` names them in errors, `need(k)` is the
+/// error for a missing one). Other kinds are the caller's.
+fn builtin_shape(
+    r: &Reporter,
+    kind: ShapeKind,
+    g: &ShapeKeys,
+    key: &dyn Fn(&str) -> String,
+    need: &dyn Fn(&str) -> CaseError,
+    dim: usize,
+) -> Result<Shape> {
+    Ok(match kind {
+        ShapeKind::Box => {
+            let lo = r.vector(g.lo.ok_or_else(|| need("lo"))?, &key("lo"), dim)?;
+            let hi_s = g.hi.ok_or_else(|| need("hi"))?;
+            let hi = r.vector(hi_s, &key("hi"), dim)?;
+            if let Some(a) = (0..dim).find(|&a| hi[a] <= lo[a]) {
+                return Err(r.at(
+                    span(hi_s),
+                    key("hi"),
+                    format!(
+                        "component {a} ({}) is not above lo ({})",
+                        Num(hi[a]),
+                        Num(lo[a])
+                    ),
+                ));
+            }
+            Shape::Box { lo, hi }
+        }
+        ShapeKind::Cylinder => {
+            let center = r.vector(g.center.ok_or_else(|| need("center"))?, &key("center"), dim)?;
+            let radius =
+                r.positive(g.radius.ok_or_else(|| need("radius"))?, &key("radius"), "m")?;
+            let (axis, length) = if dim == 3 {
+                let axis = match g.axis.map(|a| *a.get_ref()) {
+                    Some(AxisName::X) => Axis::X,
+                    Some(AxisName::Y) => Axis::Y,
+                    Some(AxisName::Z) | None => Axis::Z,
+                };
+                let len = g.length.ok_or_else(|| need("length"))?;
+                (axis, r.positive(len, &key("length"), "m")?)
+            } else {
+                (Axis::Z, f64::INFINITY)
+            };
+            Shape::Cylinder {
+                center,
+                radius,
+                axis,
+                length,
+            }
+        }
+        ShapeKind::Sphere => Shape::Sphere {
+            center: r.vector(g.center.ok_or_else(|| need("center"))?, &key("center"), dim)?,
+            radius: r.positive(g.radius.ok_or_else(|| need("radius"))?, &key("radius"), "m")?,
+        },
+        ShapeKind::Csv | ShapeKind::Stl => unreachable!("the caller's shapes"),
+    })
+}
+
+/// Whether `name` can stand in a file name or an FMI variable name: non-empty, of ASCII
+/// letters, digits, '_' and '-'.
+fn plain_name(name: &str) -> bool {
+    !name.is_empty()
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+}
+
 fn validate_region(
     r: &Reporter,
     i: usize,
@@ -1107,68 +1184,17 @@ fn validate_region(
             stl_layers = layers;
             shape
         }
-        ShapeKind::Box => {
-            let lo = r.vector(g.lo.as_ref().ok_or_else(|| need("lo"))?, &key("lo"), dim)?;
-            let hi_s = g.hi.as_ref().ok_or_else(|| need("hi"))?;
-            let hi = r.vector(hi_s, &key("hi"), dim)?;
-            if let Some(a) = (0..dim).find(|&a| hi[a] <= lo[a]) {
-                return Err(r.at(
-                    span(hi_s),
-                    key("hi"),
-                    format!(
-                        "component {a} ({}) is not above lo ({})",
-                        Num(hi[a]),
-                        Num(lo[a])
-                    ),
-                ));
-            }
-            Shape::Box { lo, hi }
-        }
-        ShapeKind::Cylinder => {
-            let center = r.vector(
-                g.center.as_ref().ok_or_else(|| need("center"))?,
-                &key("center"),
-                dim,
-            )?;
-            let radius = r.positive(
-                g.radius.as_ref().ok_or_else(|| need("radius"))?,
-                &key("radius"),
-                "m",
-            )?;
-            let (axis, length) = if dim == 3 {
-                let axis = match g.axis.as_ref().map(|a| *a.get_ref()) {
-                    Some(AxisName::X) => Axis::X,
-                    Some(AxisName::Y) => Axis::Y,
-                    Some(AxisName::Z) | None => Axis::Z,
-                };
-                let length = r.positive(
-                    g.length.as_ref().ok_or_else(|| need("length"))?,
-                    &key("length"),
-                    "m",
-                )?;
-                (axis, length)
-            } else {
-                (Axis::Z, f64::INFINITY)
+        kind @ (ShapeKind::Box | ShapeKind::Cylinder | ShapeKind::Sphere) => {
+            let keys = ShapeKeys {
+                lo: g.lo.as_ref(),
+                hi: g.hi.as_ref(),
+                center: g.center.as_ref(),
+                radius: g.radius.as_ref(),
+                axis: g.axis.as_ref(),
+                length: g.length.as_ref(),
             };
-            Shape::Cylinder {
-                center,
-                radius,
-                axis,
-                length,
-            }
+            builtin_shape(r, kind, &keys, &key, &need, dim)?
         }
-        ShapeKind::Sphere => Shape::Sphere {
-            center: r.vector(
-                g.center.as_ref().ok_or_else(|| need("center"))?,
-                &key("center"),
-                dim,
-            )?,
-            radius: r.positive(
-                g.radius.as_ref().ok_or_else(|| need("radius"))?,
-                &key("radius"),
-                "m",
-            )?,
-        },
         ShapeKind::Csv => {
             let f = g.file.as_ref().ok_or_else(|| need("file"))?;
             let path = referenced_file(r, ctx, f, key("file"))?;

@@ -795,21 +795,17 @@ impl Instance {
                 _ => None,
             })
             .collect();
-        let names: Vec<String> = self
-            .base_case
-            .phases
-            .iter()
-            .map(|p| p.name.clone())
-            .collect();
-        let solver = self.solver()?;
+        self.solver()?;
+        let solver = self.solver.as_mut().expect("built above");
         for (p, rpm) in speeds {
+            let name = &self.base_case.phases[p].name;
             let now = solver
-                .rotation_speed(&names[p])
+                .rotation_speed(name)
                 .map_err(|e| CallError::failed(e.to_string()))?;
             // The case's speed in rpm round-trips through rad/s to the last digit only.
             if (rpm - now).abs() > 1e-12 * now.abs().max(1.0) {
                 solver
-                    .set_rotation_speed(&names[p], rpm, h)
+                    .set_rotation_speed(name, rpm, h)
                     .map_err(|e| CallError::refused(e.to_string()))?;
             }
         }

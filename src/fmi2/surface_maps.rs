@@ -18,7 +18,8 @@ pub struct SurfaceMaps {
     /// Value reference of the parameter (after every Real variable).
     pub vr: u32,
     dir: CString,
-    writer: Option<(PathBuf, SurfaceWriter, Vec<f64>)>,
+    /// The folder, the writer, the time maps started at and each map's next due time.
+    writer: Option<(PathBuf, SurfaceWriter, f64, Vec<f64>)>,
 }
 
 impl SurfaceMaps {
@@ -68,13 +69,13 @@ impl SurfaceMaps {
         let writer = SurfaceWriter::new(&dir, case.surface_outputs.iter().map(|o| o.name.clone()));
         let t = solver.time();
         let next = case.surface_outputs.iter().map(|_| t).collect();
-        self.writer = Some((dir, writer, next));
+        self.writer = Some((dir, writer, t, next));
         self.write_due(case, solver)
     }
 
     /// Writes every map whose time has come (once, however many intervals a step spanned).
     pub fn write_due(&mut self, case: &Case, solver: &Solver) -> Result<(), String> {
-        let Some((dir, writer, next)) = &mut self.writer else {
+        let Some((dir, writer, t0, next)) = &mut self.writer else {
             return Ok(());
         };
         let t = solver.time();
@@ -92,10 +93,10 @@ impl SurfaceMaps {
                     Path::new(dir).display()
                 )
             })?;
+            // The first multiple of the interval after now (a step may span many intervals:
+            // counted, not walked).
             let dt = case.surface_outputs[k].interval;
-            while next[k] <= t + tol {
-                next[k] += dt;
-            }
+            next[k] = *t0 + (((t + tol - *t0) / dt).floor() + 1.0) * dt;
         }
         Ok(())
     }

@@ -289,18 +289,8 @@ pub fn estimate(case: &Case) -> Result<Estimate, CaseError> {
     } else {
         200.0
     };
-    // Each mesh once (regions and maps may share one).
-    let mut meshes: Vec<&crate::geometry::stl::SharedMesh> = Vec::new();
-    let shapes = case.regions.iter().filter_map(|r| match &r.shape {
-        Shape::Stl { mesh, .. } => Some(mesh),
-        _ => None,
-    });
-    for m in shapes.chain(case.surface_outputs.iter().map(|o| &o.mesh)) {
-        if !meshes.iter().any(|k| std::sync::Arc::ptr_eq(&k.0, &m.0)) {
-            meshes.push(m);
-        }
-    }
-    let mesh_bytes = meshes
+    let mesh_bytes = case
+        .meshes()
         .iter()
         .map(|m| m.triangles.len() as f64 * stl::BYTES_PER_TRIANGLE)
         .sum();

@@ -219,12 +219,12 @@ impl Mesh {
         // Vertices shared by value (stl_io shares them by bit pattern, which tells 0 from -0).
         let mut index = rustc_hash::FxHashMap::default();
         let mut remap = Vec::with_capacity(raw.vertices.len());
-        let mut vertices = Vec::new();
+        let mut file_vertices: Vec<[f64; 3]> = Vec::new();
         for v in &raw.vertices {
             let key = v.0.map(|c| (c + 0.0).to_bits());
             let k = *index.entry(key).or_insert_with(|| {
-                vertices.push(placement.apply(v.0.map(f64::from)));
-                vertices.len() as u32 - 1
+                file_vertices.push(v.0.map(f64::from));
+                file_vertices.len() as u32 - 1
             });
             remap.push(k);
         }
@@ -234,18 +234,24 @@ impl Mesh {
             .map(|f| f.vertices.map(|i| remap[i]))
             .collect();
         drop(raw);
-        let (lo, hi) = vertices.iter().fold(
-            ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]),
-            |(lo, hi), p| {
-                (
-                    std::array::from_fn(|a| lo[a].min(p[a])),
-                    std::array::from_fn(|a| hi[a].max(p[a])),
-                )
-            },
-        );
-        let size = norm(sub(hi, lo));
-        check_triangles(&vertices, &triangles, size)?;
-        check_edges(&vertices, &triangles)?;
+        // The export's own defects, judged in its own coordinates (a placement cannot make a
+        // good mesh bad, nor hide a bad one).
+        let (flo, fhi) = bounding_box(&file_vertices);
+        check_triangles(&file_vertices, &triangles, norm(sub(fhi, flo)))?;
+        check_edges(&file_vertices, &triangles)?;
+        let vertices: Vec<[f64; 3]> = file_vertices.iter().map(|&v| placement.apply(v)).collect();
+        if let Some(k) = vertices
+            .iter()
+            .position(|v| v.iter().any(|c| !c.is_finite()))
+        {
+            return Err(format!(
+                "placing it (units, translate, rotate) takes the vertex at {} (in the file's \
+                 units) to {}: expected finite coordinates in metres",
+                point(file_vertices[k]),
+                point(vertices[k])
+            ));
+        }
+        let (lo, hi) = bounding_box(&vertices);
         let (mut volume, mut area) = (0.0, 0.0);
         for t in &triangles {
             let [a, b, c] = t.map(|i| vertices[i as usize]);
@@ -254,6 +260,18 @@ impl Mesh {
             // Divergence theorem, about the box's corner (less cancellation than the origin).
             let a0 = sub(a, lo);
             volume += (a0[0] * n[0] + a0[1] * n[1] + a0[2] * n[2]) / 6.0;
+        }
+        if !(area.is_normal() && volume.abs().is_normal()) {
+            // Far below any particle spacing (a factor meant for another unit): nothing the
+            // lattice or the inside test can resolve.
+            return Err(format!(
+                "placed, it encloses {} m^3 within {} m^2, from {} to {}: expected a part of \
+                 measurable size in metres (check `units`)",
+                crate::Num(volume.abs()),
+                crate::Num(area),
+                point(lo),
+                point(hi)
+            ));
         }
         if volume < 0.0 {
             // Every triangle faces inward (the check above found them consistent): turn them.
@@ -313,6 +331,19 @@ impl Mesh {
     }
 }
 
+/// The corners of the box around `vertices`.
+fn bounding_box(vertices: &[[f64; 3]]) -> ([f64; 3], [f64; 3]) {
+    vertices.iter().fold(
+        ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]),
+        |(lo, hi), p| {
+            (
+                std::array::from_fn(|a| lo[a].min(p[a])),
+                std::array::from_fn(|a| hi[a].max(p[a])),
+            )
+        },
+    )
+}
+
 /// Refuses zero-area triangles (area below 1e-12 of the mesh's size squared: repeated or
 /// collinear corners), with their count and where the first is.
 fn check_triangles(vertices: &[[f64; 3]], triangles: &[[u32; 3]], size: f64) -> Result<(), String> {
@@ -327,8 +358,8 @@ fn check_triangles(vertices: &[[f64; 3]], triangles: &[[u32; 3]], size: f64) -> 
     if let Some(first) = bad.next() {
         let count = 1 + bad.count();
         return Err(format!(
-            "has {count} degenerate (zero-area) triangle{} of {}, the first at {}: repair the \
-             export (most CAD tools can remove them)",
+            "has {count} degenerate (zero-area) triangle{} of {}, the first at {} (in the \
+             file's units): repair the export (most CAD tools can remove them)",
             if count == 1 { "" } else { "s" },
             triangles.len(),
             point(vertices[first[0] as usize])
@@ -364,7 +395,7 @@ fn check_edges(vertices: &[[f64; 3]], triangles: &[[u32; 3]]) -> Result<(), Stri
     let at = |e: &[(u32, u32)]| {
         let &(a, b) = e.iter().min().expect("non-empty");
         format!(
-            "{} to {}",
+            "{} to {} (in the file's units)",
             point(vertices[a as usize]),
             point(vertices[b as usize])
         )

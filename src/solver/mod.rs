@@ -583,20 +583,6 @@ impl Solver {
 
     /// The case's STL meshes (each counted once, however many regions and maps share it).
     fn meshes_bytes(&self) -> usize {
-        let mut seen: Vec<*const crate::geometry::stl::Mesh> = Vec::new();
-        let regions = self.case.regions.iter().filter_map(|r| match &r.shape {
-            crate::case::Shape::Stl { mesh, .. } => Some(mesh),
-            _ => None,
-        });
-        let maps = self.case.surface_outputs.iter().map(|o| &o.mesh);
-        let mut total = 0;
-        for m in regions.chain(maps) {
-            let p = std::sync::Arc::as_ptr(&m.0);
-            if !seen.contains(&p) {
-                seen.push(p);
-                total += m.bytes();
-            }
-        }
-        total
+        self.case.meshes().iter().map(|m| m.bytes()).sum()
     }
 }

@@ -202,10 +202,12 @@ impl Solver {
                 continue;
             }
             let phase = m.output.phase as u16;
-            let sums = m.gather(&self.parts.id, |i| {
-                (self.parts.phase[i] == phase).then(|| self.exchange(i, Some(self.cross[i])))
-            });
-            m.accumulate(&sums, t - dt, t);
+            m.accumulate_step(
+                &self.parts.id,
+                |i| (self.parts.phase[i] == phase).then(|| self.exchange(i, Some(self.cross[i]))),
+                t - dt,
+                t,
+            );
         }
         self.maps = maps;
     }

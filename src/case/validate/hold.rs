@@ -2,10 +2,10 @@
 
 use toml::Spanned;
 
-use super::{span, Context, Result};
+use super::{builtin_shape, plain_name, span, Context, Result, ShapeKeys};
 use crate::case::error::Reporter;
-use crate::case::file::{AxisName, ShapeKind, TemperatureRegionFile};
-use crate::case::{Axis, Domain, Phase, PhaseKind, Shape, Simulation, TemperatureRegion};
+use crate::case::file::{ShapeKind, TemperatureRegionFile};
+use crate::case::{Domain, Phase, PhaseKind, Simulation, TemperatureRegion};
 use crate::limits;
 
 pub(super) fn temperature_region(
@@ -29,10 +29,7 @@ pub(super) fn temperature_region(
         ));
     }
     let name = g.name.get_ref().clone();
-    let safe = !name.is_empty()
-        && name
-            .chars()
-            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+    let safe = plain_name(&name);
     if !safe || phases.iter().any(|p| p.name == name) {
         return Err(r.at(
             span(&g.name),
@@ -74,43 +71,16 @@ pub(super) fn temperature_region(
         )
     };
     let shape = match *g.shape.get_ref() {
-        ShapeKind::Box => {
-            let lo = r.vector(g.lo.as_ref().ok_or_else(|| need("lo"))?, &key("lo"), dim)?;
-            let hi_s = g.hi.as_ref().ok_or_else(|| need("hi"))?;
-            let hi = r.vector(hi_s, &key("hi"), dim)?;
-            if (0..dim).any(|a| hi[a] <= lo[a]) {
-                return Err(r.at(span(hi_s), key("hi"), "is not above lo on every axis"));
-            }
-            Shape::Box { lo, hi }
-        }
-        ShapeKind::Cylinder => {
-            let center = r.vector(
-                g.center.as_ref().ok_or_else(|| need("center"))?,
-                &key("center"),
-                dim,
-            )?;
-            let radius = r.positive(
-                g.radius.as_ref().ok_or_else(|| need("radius"))?,
-                &key("radius"),
-                "m",
-            )?;
-            let (axis, length) = if dim == 3 {
-                let axis = match g.axis.as_ref().map(|a| *a.get_ref()) {
-                    Some(AxisName::X) => Axis::X,
-                    Some(AxisName::Y) => Axis::Y,
-                    Some(AxisName::Z) | None => Axis::Z,
-                };
-                let len = g.length.as_ref().ok_or_else(|| need("length"))?;
-                (axis, r.positive(len, &key("length"), "m")?)
-            } else {
-                (Axis::Z, f64::INFINITY)
+        kind @ (ShapeKind::Box | ShapeKind::Cylinder) => {
+            let keys = ShapeKeys {
+                lo: g.lo.as_ref(),
+                hi: g.hi.as_ref(),
+                center: g.center.as_ref(),
+                radius: g.radius.as_ref(),
+                axis: g.axis.as_ref(),
+                length: g.length.as_ref(),
             };
-            Shape::Cylinder {
-                center,
-                radius,
-                axis,
-                length,
-            }
+            builtin_shape(r, kind, &keys, &key, &need, dim)?
         }
         _ => {
             return Err(r.at(

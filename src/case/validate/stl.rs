@@ -304,10 +304,7 @@ pub(super) fn surface_output(
         Some(n) => n.get_ref().clone(),
         None => phases[phase].name.clone(),
     };
-    let safe = !name.is_empty()
-        && name
-            .chars()
-            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+    let safe = super::plain_name(&name);
     if !safe || earlier.iter().any(|e| e.name == name) {
         return Err(r.at(
             g.name.as_ref().map_or(Some(o.span()), span),
