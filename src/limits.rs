@@ -141,6 +141,8 @@ pub const GRAVITY: Range = Range::closed(-1e6, 1e6, "m/s^2");
 /// Speed of a moving wall (rotation in rpm is checked as its rim speed would be absurd
 /// well before this).
 pub const RPM: Range = Range::closed(-1e7, 1e7, "rpm");
+/// Mass flow through an inlet.
+pub const MASS_FLOW: Range = Range::closed(0.0, 1e6, "kg/s");
 /// Translation speed of a moving wall.
 pub const VELOCITY: Range = Range::closed(-1e5, 1e5, "m/s");
 

@@ -28,6 +28,12 @@ pub struct Particles {
     pub vz: Vec<f64>,
     /// Pressure [Pa] (fluid dynamics only).
     pub pressure: Vec<f64>,
+    /// `k + 1` for a particle in the buffer of inlet `k` (it moves as the inlet drives it and
+    /// joins the flow when it crosses the inlet plane), 0 for every other.
+    pub buffer: Vec<u16>,
+    /// The id the next particle added gets: ids stay unique for a particle's life, however
+    /// many enter and leave.
+    pub next_id: u32,
 }
 
 impl Particles {
@@ -59,6 +65,7 @@ impl Particles {
             v.try_reserve(n)?;
         }
         self.phase.try_reserve(n)?;
+        self.buffer.try_reserve(n)?;
         self.id.try_reserve(n)?;
         self.evolve.try_reserve(n)
     }
@@ -87,14 +94,15 @@ impl Particles {
         )
     }
 
-    /// Thermal energy of the particles whose temperature evolves [J].
-    pub fn stored_energy(&self) -> f64 {
+    /// Thermal energy of the particles whose temperature evolves, counted from `reference`
+    /// [J].
+    pub fn stored_energy(&self, reference: f64) -> f64 {
         crate::parallel::map_reduce(
             self.len(),
             0.0,
             |i| {
                 if self.evolve[i] {
-                    self.capacity(i) * self.temp[i]
+                    self.capacity(i) * (self.temp[i] - reference)
                 } else {
                     0.0
                 }
@@ -136,7 +144,9 @@ impl Particles {
         temp: f64,
         evolve: bool,
     ) {
-        self.id.push(self.x.len() as u32);
+        self.id.push(self.next_id);
+        self.next_id += 1;
+        self.buffer.push(0);
         self.x.push(pos[0]);
         self.y.push(pos[1]);
         self.z.push(pos[2]);
@@ -179,11 +189,34 @@ impl Particles {
         apply(&mut self.vy, order);
         apply(&mut self.vz, order);
         apply(&mut self.pressure, order);
+        apply(&mut self.buffer, order);
+    }
+
+    /// Takes particle `i` out, moving the last particle into its place (the order is the
+    /// caller's to restore: a re-sort follows).
+    pub fn swap_remove(&mut self, i: usize) {
+        self.x.swap_remove(i);
+        self.y.swap_remove(i);
+        self.z.swap_remove(i);
+        self.phase.swap_remove(i);
+        self.id.swap_remove(i);
+        self.mass.swap_remove(i);
+        self.rho.swap_remove(i);
+        self.heat_cap.swap_remove(i);
+        self.heat_cond.swap_remove(i);
+        self.temp.swap_remove(i);
+        self.temp_rate.swap_remove(i);
+        self.evolve.swap_remove(i);
+        self.vx.swap_remove(i);
+        self.vy.swap_remove(i);
+        self.vz.swap_remove(i);
+        self.pressure.swap_remove(i);
+        self.buffer.swap_remove(i);
     }
 
     /// Bytes held by the particle arrays.
     pub fn bytes(&self) -> usize {
         let n = self.x.capacity();
-        n * (14 * std::mem::size_of::<f64>() + 2 + 4 + 1)
+        n * (14 * std::mem::size_of::<f64>() + 2 + 2 + 4 + 1)
     }
 }

@@ -93,7 +93,7 @@ fn a_large_conductance_holds_the_surface_like_a_fixed_wall() {
     let hot = m.wall("hot").unwrap();
     let gained_ext = hot.external_energy.unwrap() - e_ext0;
     assert!(gained_ext > 0.0);
-    let s0 = solver(&robin_slab()).particles().stored_energy();
+    let s0 = solver(&robin_slab()).particles().stored_energy(0.0);
     let stored = m.stored_energy - s0;
     let err = (stored - (gained_ext + cold)).abs() / gained_ext;
     println!("budget: stored {stored:.6e} J = outside {gained_ext:.6e} J + cold wall {cold:.6e} J, relative error {err:.1e}");

@@ -23,6 +23,41 @@ pub struct CaseFile {
     pub surface_outputs: Vec<Spanned<SurfaceOutputFile>>,
     #[serde(default, rename = "temperature_region")]
     pub temperature_regions: Vec<Spanned<TemperatureRegionFile>>,
+    #[serde(default, rename = "inlet")]
+    pub inlets: Vec<Spanned<InletFile>>,
+    #[serde(default, rename = "outlet")]
+    pub outlets: Vec<Spanned<OutletFile>>,
+}
+
+/// `[[inlet]]`: a planar patch through which a fluid enters.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InletFile {
+    pub name: Spanned<String>,
+    pub phase: Spanned<String>,
+    pub center: Spanned<Vec<f64>>,
+    pub normal: Spanned<Vec<f64>>,
+    #[serde(default)]
+    pub radius: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub width: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub height: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub width_axis: Option<Spanned<Vec<f64>>>,
+    pub mass_flow: Spanned<f64>,
+    pub temperature: Spanned<f64>,
+    #[serde(default)]
+    pub layers: Option<Spanned<i64>>,
+}
+
+/// `[[outlet]]`: a box where fluid leaves the simulation.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutletFile {
+    pub name: Spanned<String>,
+    pub lo: Spanned<Vec<f64>>,
+    pub hi: Spanned<Vec<f64>>,
 }
 
 /// `[[temperature_region]]`: a box or cylinder where a fluid is held at a temperature.
@@ -117,6 +152,8 @@ pub struct SimulationFile {
     pub negative_pressure: Option<Spanned<bool>>,
     #[serde(default)]
     pub energy_every: Option<Spanned<EnergyEveryFile>>,
+    #[serde(default)]
+    pub enthalpy_reference: Option<Spanned<f64>>,
 }
 
 /// `energy_every = 10` or `energy_every = "auto"`.

@@ -116,6 +116,9 @@ pub struct Simulation {
     pub laplacian_correction: bool,
     /// Weakly-compressible fluid dynamics; `None` keeps the fluid at rest (conduction only).
     pub fluid: Option<FluidParams>,
+    /// Temperature at which enthalpy flows through inlets and outlets and the stored energy
+    /// count zero [K] (default 0 K: stored energy is sum m cp T).
+    pub enthalpy_reference: f64,
 }
 
 /// Parameters of the weakly-compressible fluid (physics.md §4).
@@ -480,6 +483,123 @@ pub struct TemperatureRegion {
     pub temperature: f64,
 }
 
+/// The patch of an inlet on its plane.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Patch {
+    /// 2D: a segment `width` long across the normal.
+    Segment { width: f64 },
+    /// 3D: a disk.
+    Disk { radius: f64 },
+    /// 3D: a rectangle, `width` along `width_axis` (a unit vector across the normal) and
+    /// `height` along `normal x width_axis`.
+    Rectangle {
+        width: f64,
+        height: f64,
+        width_axis: [f64; 3],
+    },
+}
+
+/// Where a fluid enters (`[[inlet]]`): particles of `phase` at `mass_flow` and `temperature`
+/// (the FMI inputs `I.mdot` and `I.T` as a model runs) through a planar patch, from a buffer of
+/// `layers` particle layers on the patch's lattice just upstream of its plane.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Inlet {
+    pub name: String,
+    pub phase: usize,
+    /// Centre of the patch on the inlet plane [m].
+    pub center: [f64; 3],
+    /// Unit normal, the direction the fluid enters in.
+    pub normal: [f64; 3],
+    pub patch: Patch,
+    /// [kg/s]
+    pub mass_flow: f64,
+    /// [K]
+    pub temperature: f64,
+    pub layers: u32,
+}
+
+impl Inlet {
+    /// Two unit vectors across the normal (the second zero in 2D).
+    pub fn tangents(&self, dim: usize) -> ([f64; 3], [f64; 3]) {
+        let n = self.normal;
+        let cross = |a: [f64; 3], b: [f64; 3]| {
+            [
+                a[1] * b[2] - a[2] * b[1],
+                a[2] * b[0] - a[0] * b[2],
+                a[0] * b[1] - a[1] * b[0],
+            ]
+        };
+        if dim == 2 {
+            return ([-n[1], n[0], 0.0], [0.0; 3]);
+        }
+        let u = match &self.patch {
+            Patch::Rectangle { width_axis, .. } => *width_axis,
+            _ => {
+                // The axis least along the normal, made square to it.
+                let a = (0..3)
+                    .min_by(|&a, &b| n[a].abs().total_cmp(&n[b].abs()))
+                    .unwrap_or(0);
+                let mut e = [0.0; 3];
+                e[a] = 1.0;
+                let c = cross(n, e);
+                let l = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt();
+                [c[0] / l, c[1] / l, c[2] / l]
+            }
+        };
+        (u, cross(n, u))
+    }
+
+    /// The patch's lattice points on the inlet plane, `dx` apart, centred on `center`.
+    pub fn slots(&self, dx: f64, dim: usize) -> Vec<[f64; 3]> {
+        let (u, w) = self.tangents(dim);
+        let row = |n: usize| -> Vec<f64> {
+            (0..n)
+                .map(|i| (i as f64 - 0.5 * (n as f64 - 1.0)) * dx)
+                .collect()
+        };
+        let count = |l: f64| (l / dx).round().max(0.0) as usize;
+        let (a, b, disk): (Vec<f64>, Vec<f64>, Option<f64>) = match &self.patch {
+            Patch::Segment { width } => (row(count(*width)), vec![0.0], None),
+            Patch::Rectangle { width, height, .. } => {
+                (row(count(*width)), row(count(*height)), None)
+            }
+            Patch::Disk { radius } => {
+                let n = (2.0 * radius / dx).ceil() as usize + 1;
+                (row(n), row(n), Some(*radius))
+            }
+        };
+        let mut out = Vec::new();
+        for &s in &a {
+            for &t in &b {
+                if disk.is_some_and(|r| s * s + t * t > r * r) {
+                    continue;
+                }
+                out.push([
+                    self.center[0] + s * u[0] + t * w[0],
+                    self.center[1] + s * u[1] + t * w[1],
+                    self.center[2] + s * u[2] + t * w[2],
+                ]);
+            }
+        }
+        out
+    }
+}
+
+/// Where fluid leaves (`[[outlet]]`): fluid particles inside the box are taken out of the
+/// simulation, and their mass and enthalpy counted as the outlet's.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outlet {
+    pub name: String,
+    pub lo: [f64; 3],
+    pub hi: [f64; 3],
+}
+
+impl Outlet {
+    pub fn contains(&self, x: [f64; 3], dim: usize) -> bool {
+        (0..dim).all(|a| x[a] >= self.lo[a] && x[a] <= self.hi[a])
+    }
+}
+
 #[derive(Debug, Clone)]
 pub struct Region {
     /// Index into [`Case::phases`]; for CSV regions the phase column decides.
@@ -514,6 +634,9 @@ pub struct Case {
     pub surface_outputs: Vec<crate::surface_map::SurfaceOutput>,
     /// Where a fluid is held at a temperature (`[[temperature_region]]`).
     pub temperature_regions: Vec<TemperatureRegion>,
+    /// Open boundaries (`[[inlet]]`, `[[outlet]]`).
+    pub inlets: Vec<Inlet>,
+    pub outlets: Vec<Outlet>,
     /// Every file the case refers to, in the order met (packaging copies them).
     pub files: Vec<FileRef>,
     /// Where keys that later stages report on sit in the case file (`region[2]`,

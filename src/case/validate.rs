@@ -12,6 +12,7 @@ use crate::limits::{self, Limits, Range};
 use crate::Num;
 
 mod hold;
+mod open;
 mod stl;
 use stl::stl_region;
 
@@ -520,6 +521,25 @@ pub(super) fn validate(
         eta_factor,
         laplacian_correction: s.laplacian_correction.unwrap_or(true),
         fluid,
+        enthalpy_reference: match &s.enthalpy_reference {
+            None => 0.0,
+            Some(t) => {
+                let t0 = *t.get_ref();
+                if !(t0.is_finite() && (0.0..=limits::TEMPERATURE.hi).contains(&t0)) {
+                    return Err(r.at(
+                        span(t),
+                        "simulation.enthalpy_reference",
+                        format!(
+                            "{} K is not allowed: expected a temperature from 0 to {} K (the \
+                             temperature at which enthalpy flows and stored energy count 0)",
+                            Num(t0),
+                            Num(limits::TEMPERATURE.hi)
+                        ),
+                    ));
+                }
+                t0
+            }
+        },
     };
 
     let output = validate_output(&r, raw.output.as_ref(), &simulation)?;
@@ -751,6 +771,22 @@ pub(super) fn validate(
         temperature_regions.push(held);
     }
 
+    let mut taken: Vec<String> = temperature_regions.iter().map(|t| t.name.clone()).collect();
+    let mut inlets = Vec::with_capacity(raw.inlets.len());
+    for (i, t) in raw.inlets.iter().enumerate() {
+        let names: Vec<&str> = taken.iter().map(String::as_str).collect();
+        let inlet = open::inlet(&r, &mut ctx, i, t, &phases, &simulation, &domain, &names)?;
+        taken.push(inlet.name.clone());
+        inlets.push(inlet);
+    }
+    let mut outlets = Vec::with_capacity(raw.outlets.len());
+    for (i, t) in raw.outlets.iter().enumerate() {
+        let names: Vec<&str> = taken.iter().map(String::as_str).collect();
+        let outlet = open::outlet(&r, &mut ctx, i, t, &phases, &simulation, &domain, &names)?;
+        taken.push(outlet.name.clone());
+        outlets.push(outlet);
+    }
+
     Ok(Case {
         simulation,
         output,
@@ -760,6 +796,8 @@ pub(super) fn validate(
         limits,
         surface_outputs,
         temperature_regions,
+        inlets,
+        outlets,
         files: ctx.files,
         locations: ctx.locations,
         base_dir: base_dir.to_path_buf(),

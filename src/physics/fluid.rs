@@ -173,8 +173,10 @@ impl Fluid {
         let up = [-gv[0] / g, -gv[1] / g, -gv[2] / g];
         for phase in (0..self.is_fluid.len()).filter(|&p| self.is_fluid[p]) {
             let height = |i: usize| dot(parts.position(i), up);
+            // An inlet's buffer is no part of the resting fluid: it keeps rho_0.
+            let resting = |i: usize| parts.phase[i] as usize == phase && parts.buffer[i] == 0;
             let top = (0..parts.len())
-                .filter(|&i| parts.phase[i] as usize == phase)
+                .filter(|&i| resting(i))
                 .map(height)
                 .fold(f64::NEG_INFINITY, f64::max);
             if !top.is_finite() {
@@ -182,7 +184,7 @@ impl Fluid {
             }
             let surface = top + 0.5 * dx;
             for i in 0..parts.len() {
-                if parts.phase[i] as usize != phase {
+                if !resting(i) {
                     continue;
                 }
                 let depth = surface - dot(parts.position(i), up);

@@ -23,12 +23,14 @@ use crate::Num;
 mod inputs;
 mod monitoring;
 mod moving;
+mod open;
 mod profile;
 mod snapshot;
 mod stepping;
 
 pub use inputs::Spin;
 pub use monitoring::MapFrame;
+pub use open::{patch_area, InletFlow, OutletFlow};
 pub use profile::{Pass, Profile};
 pub use snapshot::{Kinematics, Snapshot};
 
@@ -195,6 +197,12 @@ pub struct Solver {
     /// heat it has put into the fluid since the start [J].
     hold_temp: Vec<f64>,
     hold_energy: Vec<f64>,
+    /// Open boundaries: what each inlet is set to and has delivered, what has left through
+    /// each outlet.
+    inlet_flows: Vec<InletFlow>,
+    outlet_flows: Vec<OutletFlow>,
+    /// Whether particles entered or left since the last sort (the cells must be rebuilt).
+    resort: bool,
     /// Time spent per pass.
     profile: Profile,
 }
@@ -212,7 +220,8 @@ impl SolverError {
 impl Solver {
     /// Generates the particles of `case` and sets up the solver.
     pub fn new(case: Case) -> Result<Self, CaseError> {
-        let parts = geometry::generate(&case)?;
+        let mut parts = geometry::generate(&case)?;
+        open::add_buffers(&case, &mut parts)?;
         // A phase no region fills would report NaN temperatures and zero-area walls.
         let mut filled = vec![false; case.phases.len()];
         for &p in &parts.phase {
@@ -353,6 +362,9 @@ impl Solver {
             spins: Vec::new(),
             hold_temp: Vec::new(),
             hold_energy: Vec::new(),
+            inlet_flows: case.inlets.iter().map(InletFlow::of).collect(),
+            outlet_flows: vec![OutletFlow::default(); case.outlets.len()],
+            resort: false,
             profile: Profile::default(),
             robin_t: Vec::new(),
             robin_g: Vec::new(),
@@ -402,6 +414,7 @@ impl Solver {
         if let Some(f) = &mut s.fluid {
             f.laplacian_scale = scale;
         }
+        open::drive_buffers(&s.case, &s.inlet_flows, &mut s.parts);
         s.fluid_forces();
         s.build_maps();
         s
@@ -576,6 +589,7 @@ impl Solver {
             + vec3s(&self.wall_motion.accel)
             + vec3s(&self.wall_motion.spin)
             + vec3s(&self.shift)
+            + self.parts.buffer.capacity() * 2
             + f64s(&self.robin_weight)
             + self.maps.iter().map(SurfaceMap::bytes).sum::<usize>()
             + self.meshes_bytes()

@@ -131,7 +131,9 @@ impl Solver {
         Monitors {
             time: self.time(),
             thermal_energy: self.parts.thermal_energy(),
-            stored_energy: self.parts.stored_energy(),
+            stored_energy: self
+                .parts
+                .stored_energy(self.case.simulation.enthalpy_reference),
             walls,
             fluids,
             holds: self

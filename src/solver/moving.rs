@@ -90,7 +90,11 @@ impl Solver {
     /// what depends on positions.
     pub(super) fn rebuild_neighbours(&mut self) {
         let t = Instant::now();
-        self.cells.refresh(&mut self.parts);
+        if std::mem::take(&mut self.resort) {
+            self.cells.sort(&mut self.parts);
+        } else {
+            self.cells.refresh(&mut self.parts);
+        }
         self.profile.add(Pass::Sort, t);
         // Moving particles' conduction pairs come from the neighbour search as the sweep goes
         // (`MovingConduction`): nothing to build here. A moving case's wetted surfaces change
@@ -127,6 +131,7 @@ impl Solver {
         let t = Instant::now();
         let half = 0.5 * dt;
         fluid.kick(&mut self.parts, &self.fluid_rates, half);
+        super::open::drive_buffers(&self.case, &self.inlet_flows, &mut self.parts);
         self.profile.add(Pass::Integrate, t);
         let t = Instant::now();
         with_kernel!(&self.kernel, k => fluid.continuity(
@@ -163,7 +168,7 @@ impl Solver {
             p.x[i] += dt * p.vx[i];
             p.y[i] += dt * p.vy[i];
             p.z[i] += dt * p.vz[i];
-            if shift_scale > 0.0 {
+            if shift_scale > 0.0 && p.buffer[i] == 0 {
                 let v = p.velocity(i);
                 let s = shift_scale * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
                 let d = self.shift[i];
@@ -175,6 +180,9 @@ impl Solver {
             p.y[i] = dom.wrap(1, p.y[i]);
             p.z[i] = dom.wrap(2, p.z[i]);
         }
+        if self.exchange_open() {
+            self.resort = true;
+        }
         self.move_walls(self.case.simulation.start_time + (self.elapsed + dt));
         self.profile.add(Pass::Integrate, t);
         self.rebuild_neighbours();
@@ -182,6 +190,7 @@ impl Solver {
         let Some(fluid) = &self.fluid else { return };
         let t = Instant::now();
         fluid.kick(&mut self.parts, &self.fluid_rates, 0.5 * dt);
+        super::open::drive_buffers(&self.case, &self.inlet_flows, &mut self.parts);
         self.profile.add(Pass::Integrate, t);
     }
 

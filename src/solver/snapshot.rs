@@ -10,6 +10,13 @@ use crate::Num;
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Kinematics {
     pub id: Vec<u32>,
+    /// Each particle's phase and mass [kg], and the inlet whose buffer it is in (`k + 1`; 0:
+    /// none): with inlets and outlets the particles are not those the case generates.
+    pub phase: Vec<u16>,
+    pub mass: Vec<f64>,
+    pub buffer: Vec<u16>,
+    /// The id the next particle that enters gets.
+    pub next_id: u32,
     pub x: Vec<f64>,
     pub y: Vec<f64>,
     pub z: Vec<f64>,
@@ -51,6 +58,9 @@ pub struct Snapshot {
     pub gravity: Option<[f64; 3]>,
     /// Per temperature region: the temperature it holds [K] and the heat it has given [J].
     pub holds: Vec<[f64; 2]>,
+    /// Per inlet: its setting and what it has delivered; per outlet: what has left.
+    pub inlets: Vec<super::InletFlow>,
+    pub outlets: Vec<super::OutletFlow>,
 }
 
 impl Solver {
@@ -69,6 +79,10 @@ impl Solver {
                 let p = &self.parts;
                 Kinematics {
                     id: p.id.clone(),
+                    phase: p.phase.clone(),
+                    mass: p.mass.clone(),
+                    buffer: p.buffer.clone(),
+                    next_id: p.next_id,
                     x: p.x.clone(),
                     y: p.y.clone(),
                     z: p.z.clone(),
@@ -91,6 +105,8 @@ impl Solver {
                 .zip(&self.hold_energy)
                 .map(|(t, e)| [*t, *e])
                 .collect(),
+            inlets: self.inlet_flows.clone(),
+            outlets: self.outlet_flows.clone(),
         }
     }
 
@@ -99,17 +115,31 @@ impl Solver {
     /// sources in range, finite energies and times, and for a moving case a permutation of
     /// the particle ids, positions inside the domain and finite kinematics.
     pub fn check_snapshot(&self, s: &Snapshot) -> Result<(), SolverError> {
-        let n = self.parts.len();
+        // With inlets and outlets a moving case's particle count changes: its kinematics
+        // say how many it had.
+        let n = s
+            .kinematics
+            .as_ref()
+            .map_or(self.parts.len(), |k| k.id.len());
         if s.temp.len() != n
             || s.wall_energy.len() != self.wall_energy.len()
             || s.heat_source.len() != self.heat_source.len()
         {
             return Err(SolverError::SnapshotMismatch {
                 particles: s.temp.len(),
-                expected: n,
+                expected: self.parts.len(),
             });
         }
         let bad = |what: String| Err(SolverError::BadSnapshot(what));
+        if s.inlets.len() != self.inlet_flows.len() || s.outlets.len() != self.outlet_flows.len() {
+            return bad("inlets or outlets of another case".into());
+        }
+        if let Some(f) = s.inlets.iter().find(|f| !f.is_valid()) {
+            return bad(format!("an inlet at {f:?}"));
+        }
+        if let Some(f) = s.outlets.iter().find(|f| !f.is_valid()) {
+            return bad(format!("an outlet at {f:?}"));
+        }
         if !(s.elapsed.is_finite() && s.elapsed >= 0.0) {
             return bad(format!("time since the start {} s", Num(s.elapsed)));
         }
@@ -205,8 +235,11 @@ impl Solver {
                 "it was taken from a case whose fluid moves differently (kinematics present or missing)"
                     .into(),
             ),
-            (Some(k), Some(_)) => {
+            (Some(k), Some(fluid)) => {
                 let lengths = [
+                    k.phase.len(),
+                    k.mass.len(),
+                    k.buffer.len(),
                     k.x.len(),
                     k.y.len(),
                     k.z.len(),
@@ -218,34 +251,71 @@ impl Solver {
                     k.accel.len(),
                     k.drho.len(),
                 ];
-                if k.id.len() != n || lengths.iter().any(|&l| l != n) {
+                let open = !(self.case.inlets.is_empty() && self.case.outlets.is_empty());
+                if lengths.iter().any(|&l| l != n) || (!open && n != self.parts.len()) {
                     return Err(SolverError::SnapshotMismatch {
-                        particles: k.id.len(),
-                        expected: n,
+                        particles: n,
+                        expected: self.parts.len(),
                     });
                 }
                 if !(k.neighbour_reference.is_empty() || k.neighbour_reference.len() == n) {
                     return bad("a neighbour reference of the wrong length".into());
                 }
-                let mut seen = vec![false; n];
-                for &id in &k.id {
-                    match seen.get_mut(id as usize) {
-                        Some(s) if !*s => *s = true,
-                        _ => return bad(format!("particle id {id} out of range or repeated")),
+                let mut ids = k.id.clone();
+                ids.sort_unstable();
+                if let Some(w) = ids.windows(2).find(|w| w[0] == w[1]) {
+                    return bad(format!("particle id {} repeated", w[0]));
+                }
+                if let Some(&last) = ids.last().filter(|&&l| l >= k.next_id) {
+                    return bad(format!(
+                        "particle id {last} at or past the next id {}",
+                        k.next_id
+                    ));
+                }
+                let phases = self.case.phases.len();
+                if let Some(i) = (0..n).find(|&i| k.phase[i] as usize >= phases) {
+                    return bad(format!("particle {} of phase {}", k.id[i], k.phase[i]));
+                }
+                // Walls neither enter nor leave: the state's are this solver's.
+                let walls = |ids: &[u32], ph: &[u16]| {
+                    let mut w: Vec<(u32, u16)> = ids
+                        .iter()
+                        .zip(ph)
+                        .filter(|(_, &p)| !fluid.is_fluid(p))
+                        .map(|(&i, &p)| (i, p))
+                        .collect();
+                    w.sort_unstable();
+                    w
+                };
+                if walls(&k.id, &k.phase) != walls(&self.parts.id, &self.parts.phase) {
+                    return bad("wall particles of another case".into());
+                }
+                for i in (0..n).filter(|&i| fluid.is_fluid(k.phase[i])) {
+                    let tag = k.buffer[i] as usize;
+                    let tag_ok = tag == 0
+                        || self
+                            .case
+                            .inlets
+                            .get(tag - 1)
+                            .is_some_and(|inlet| inlet.phase == k.phase[i] as usize);
+                    if !(k.mass[i].is_finite() && k.mass[i] > 0.0 && tag_ok) {
+                        return bad(format!(
+                            "fluid particle {} of mass {} kg in buffer {tag}",
+                            k.id[i],
+                            Num(k.mass[i])
+                        ));
                     }
+                }
+                if let Some(i) = (0..n).find(|&i| !fluid.is_fluid(k.phase[i]) && k.buffer[i] != 0) {
+                    return bad(format!("wall particle {} in an inlet's buffer", k.id[i]));
                 }
                 let d = &self.case.domain;
                 let dim = self.case.simulation.dimension;
-                let fluid = self.fluid.as_ref().expect("matched above");
-                let mut phase_of = vec![0u16; n];
-                for (&id, &ph) in self.parts.id.iter().zip(&self.parts.phase) {
-                    phase_of[id as usize] = ph;
-                }
                 for i in 0..n {
                     let x = [k.x[i], k.y[i], k.z[i]];
                     // Fluid stays in the domain (a run stops when it leaves); a moving wall
                     // may pass its edge but not infinity.
-                    let outside = if fluid.is_fluid(phase_of[k.id[i] as usize]) {
+                    let outside = if fluid.is_fluid(k.phase[i]) {
                         (0..dim).any(|a| !(x[a] >= d.lo[a] && x[a] <= d.hi[a]))
                     } else {
                         x.iter().any(|c| !c.is_finite())
@@ -281,22 +351,41 @@ impl Solver {
             }
         }
         if let Some(k) = &s.kinematics {
-            // Put the particles in the saved order, then take the saved state.
-            let mut at = vec![usize::MAX; self.parts.len()];
-            for (i, &id) in self.parts.id.iter().enumerate() {
-                at[id as usize] = i;
-            }
-            let order: Vec<usize> = k.id.iter().map(|&id| at[id as usize]).collect();
-            self.parts.permute(&order);
-            let p = &mut self.parts;
-            p.x.copy_from_slice(&k.x);
-            p.y.copy_from_slice(&k.y);
-            p.z.copy_from_slice(&k.z);
-            p.vx.copy_from_slice(&k.vx);
-            p.vy.copy_from_slice(&k.vy);
-            p.vz.copy_from_slice(&k.vz);
-            p.rho.copy_from_slice(&k.rho);
-            p.pressure.copy_from_slice(&k.pressure);
+            // The saved particles, in the saved order: materials from their phases (as the
+            // case generates them), the rest from the state.
+            let phases = &self.case.phases;
+            let of = |f: fn(&crate::case::Phase) -> f64| -> Vec<f64> {
+                k.phase.iter().map(|&p| f(&phases[p as usize])).collect()
+            };
+            self.parts = crate::particles::Particles {
+                dimension: self.parts.dimension,
+                x: k.x.clone(),
+                y: k.y.clone(),
+                z: k.z.clone(),
+                phase: k.phase.clone(),
+                id: k.id.clone(),
+                mass: k.mass.clone(),
+                rho: k.rho.clone(),
+                heat_cap: of(|p| p.heat_cap),
+                heat_cond: of(|p| p.heat_cond),
+                temp: s.temp.clone(),
+                temp_rate: vec![0.0; k.id.len()],
+                evolve: k
+                    .phase
+                    .iter()
+                    .map(|&p| phases[p as usize].evolve_temp)
+                    .collect(),
+                vx: k.vx.clone(),
+                vy: k.vy.clone(),
+                vz: k.vz.clone(),
+                pressure: k.pressure.clone(),
+                buffer: k.buffer.clone(),
+                next_id: k.next_id,
+            };
+            let n = k.id.len();
+            self.cross.resize(n, 0.0);
+            self.temp_next.resize(n, 0.0);
+            self.resort = false;
         }
         self.elapsed = s.elapsed;
         self.steps = s.steps;
@@ -304,6 +393,8 @@ impl Solver {
         // way may have left some of its time pending.
         (self.energy_lag, self.energy_pending, self.energy_travel) = (0.0, 0, 0.0);
         self.parts.temp.copy_from_slice(&s.temp);
+        self.inlet_flows.clone_from(&s.inlets);
+        self.outlet_flows.clone_from(&s.outlets);
         self.wall_energy.copy_from_slice(&s.wall_energy);
         for (m, i) in self.maps.iter_mut().zip(&s.surface_integrals) {
             m.integrals.clone_from(i);

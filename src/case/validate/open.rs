@@ -1,0 +1,360 @@
+//! `[[inlet]]` and `[[outlet]]`: where a moving fluid enters and leaves.
+
+use toml::Spanned;
+
+use super::{plain_name, span, Context, Result};
+use crate::case::error::Reporter;
+use crate::case::file::{InletFile, OutletFile};
+use crate::case::{Domain, Inlet, Outlet, Patch, Phase, PhaseKind, Simulation};
+use crate::kernel::Kernel;
+use crate::{limits, Num};
+
+/// Most buffer layers an inlet may ask for.
+const MAX_LAYERS: i64 = 20;
+
+/// A name that stands in FMI variable names beside the phases' and the other open
+/// boundaries' and temperature regions' (`taken`).
+fn boundary_name(
+    r: &Reporter,
+    name: &Spanned<String>,
+    key: String,
+    phases: &[Phase],
+    taken: &[&str],
+    vars: &str,
+) -> Result<String> {
+    let n = name.get_ref().clone();
+    let safe = plain_name(&n);
+    let clash = if !safe {
+        Some("is not such a name")
+    } else if phases.iter().any(|p| p.name == n) {
+        Some("is a phase's name")
+    } else if taken.contains(&n.as_str()) {
+        Some("is already used by a temperature region, inlet or outlet")
+    } else {
+        None
+    };
+    match clash {
+        None => Ok(n),
+        Some(why) => Err(r.at(
+            span(name),
+            key,
+            format!(
+                "{n:?} {why}: expected a name of letters, digits, '_' and '-' that no phase, \
+                 temperature region, inlet or outlet has (it names the FMI variables {vars})"
+            ),
+        )),
+    }
+}
+
+fn unit(v: [f64; 3]) -> Option<[f64; 3]> {
+    let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    (l.is_normal() && l.is_finite()).then(|| [v[0] / l, v[1] / l, v[2] / l])
+}
+
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+#[allow(clippy::too_many_arguments)]
+pub(super) fn inlet(
+    r: &Reporter,
+    ctx: &mut Context,
+    i: usize,
+    t: &Spanned<InletFile>,
+    phases: &[Phase],
+    sim: &Simulation,
+    domain: &Domain,
+    taken: &[&str],
+) -> Result<Inlet> {
+    let key = |k: &str| format!("inlet[{i}].{k}");
+    let here = format!("inlet[{i}]");
+    ctx.locate(here.clone(), t.span());
+    let g = t.get_ref();
+    let dim = sim.dimension;
+    let Some(fluid) = &sim.fluid else {
+        return Err(r.at(
+            Some(t.span()),
+            here,
+            "feeds a fluid but simulation.fluid_dynamics is false: an inlet needs a moving \
+             fluid (set fluid_dynamics = true)",
+        ));
+    };
+    let name = boundary_name(
+        r,
+        &g.name,
+        key("name"),
+        phases,
+        taken,
+        "I.mdot, I.T, I.mdot_delivered and I.H",
+    )?;
+    let phase = phases
+        .iter()
+        .position(|p| p.name == *g.phase.get_ref())
+        .ok_or_else(|| {
+            r.at(
+                span(&g.phase),
+                key("phase"),
+                format!("names unknown phase {:?}", g.phase.get_ref()),
+            )
+        })?;
+    if phases[phase].kind != PhaseKind::Fluid {
+        return Err(r.at(
+            span(&g.phase),
+            key("phase"),
+            format!(
+                "{:?} is a wall: an inlet feeds a FLUID phase",
+                g.phase.get_ref()
+            ),
+        ));
+    }
+    let center = r.vector(&g.center, &key("center"), dim)?;
+    let normal = unit(r.vector(&g.normal, &key("normal"), dim)?).ok_or_else(|| {
+        r.at(
+            span(&g.normal),
+            key("normal"),
+            "has no direction: expected a non-zero vector, the direction the fluid enters in",
+        )
+    })?;
+    let refuse = |v: Option<&Spanned<f64>>, k: &str, why: &str| match v {
+        Some(v) => Err(r.at(span(v), key(k), why.to_string())),
+        None => Ok(()),
+    };
+    let need = |k: &str, why: &str| r.at(Some(t.span()), key(k), format!("missing: {why}"));
+    let patch = if dim == 2 {
+        refuse(
+            g.radius.as_ref(),
+            "radius",
+            "a 2D inlet is a segment: give its `width`",
+        )?;
+        refuse(
+            g.height.as_ref(),
+            "height",
+            "a 2D inlet is a segment: give its `width`",
+        )?;
+        if let Some(a) = &g.width_axis {
+            return Err(r.at(
+                span(a),
+                key("width_axis"),
+                "a 2D inlet's segment lies across its normal: no axis to give",
+            ));
+        }
+        let w = g
+            .width
+            .as_ref()
+            .ok_or_else(|| need("width", "a 2D inlet is a segment `width` long"))?;
+        Patch::Segment {
+            width: r.positive(w, &key("width"), "m")?,
+        }
+    } else {
+        match (&g.radius, &g.width) {
+            (Some(rad), None) => {
+                refuse(
+                    g.height.as_ref(),
+                    "height",
+                    "a disk inlet takes `radius` only",
+                )?;
+                if let Some(a) = &g.width_axis {
+                    return Err(r.at(
+                        span(a),
+                        key("width_axis"),
+                        "a disk inlet takes `radius` only",
+                    ));
+                }
+                Patch::Disk {
+                    radius: r.positive(rad, &key("radius"), "m")?,
+                }
+            }
+            (None, Some(w)) => {
+                let width = r.positive(w, &key("width"), "m")?;
+                let h = g.height.as_ref().ok_or_else(|| {
+                    need(
+                        "height",
+                        "a rectangular inlet has `width`, `height` and `width_axis`",
+                    )
+                })?;
+                let height = r.positive(h, &key("height"), "m")?;
+                let a = g.width_axis.as_ref().ok_or_else(|| {
+                    need(
+                        "width_axis",
+                        "a rectangular inlet has `width`, `height` and `width_axis`",
+                    )
+                })?;
+                let axis = unit(r.vector(a, &key("width_axis"), dim)?)
+                    .filter(|u| dot(*u, normal).abs() < 1e-6)
+                    .ok_or_else(|| {
+                        r.at(
+                            span(a),
+                            key("width_axis"),
+                            "is not a direction across the normal: expected a non-zero vector \
+                             square to `normal`",
+                        )
+                    })?;
+                // Exactly square to the normal.
+                let d = dot(axis, normal);
+                let axis = unit([
+                    axis[0] - d * normal[0],
+                    axis[1] - d * normal[1],
+                    axis[2] - d * normal[2],
+                ])
+                .expect("checked square to the normal");
+                Patch::Rectangle {
+                    width,
+                    height,
+                    width_axis: axis,
+                }
+            }
+            (Some(rad), Some(_)) => {
+                return Err(r.at(
+                    span(rad),
+                    key("radius"),
+                    "an inlet is a disk (`radius`) or a rectangle (`width`, `height`, \
+                     `width_axis`), not both",
+                ))
+            }
+            (None, None) => {
+                return Err(need(
+                    "radius",
+                    "a 3D inlet is a disk (`radius`) or a rectangle (`width`, `height`, \
+                     `width_axis`)",
+                ))
+            }
+        }
+    };
+    let mass_flow = r.ranged(&g.mass_flow, &key("mass_flow"), limits::MASS_FLOW)?;
+    let temperature = r.ranged(&g.temperature, &key("temperature"), limits::TEMPERATURE)?;
+    let dx = sim.dx;
+    let support = crate::kernel::make(sim.kernel, sim.h(), dim).support();
+    let least = (support / dx - 1e-9).ceil().max(1.0) as i64;
+    let layers = match &g.layers {
+        None => least,
+        Some(l) => {
+            let n = *l.get_ref();
+            if !(least..=MAX_LAYERS).contains(&n) {
+                return Err(r.at(
+                    span(l),
+                    key("layers"),
+                    format!(
+                        "{n} is not allowed: expected {least} to {MAX_LAYERS} (the buffer must \
+                         be at least one kernel support, {} m, deep, or the fluid at the inlet \
+                         plane is short of neighbours)",
+                        Num(support)
+                    ),
+                ));
+            }
+            n
+        }
+    } as u32;
+    let inlet = Inlet {
+        name,
+        phase,
+        center,
+        normal,
+        patch,
+        mass_flow,
+        temperature,
+        layers,
+    };
+    let slots = inlet.slots(dx, dim);
+    if slots.is_empty() {
+        return Err(r.at(
+            Some(t.span()),
+            here,
+            format!(
+                "its patch holds no particle: it is narrower than the particle spacing dx = {} m",
+                Num(dx)
+            ),
+        ));
+    }
+    let area = slots.len() as f64 * dx.powi(dim as i32 - 1);
+    let speed = mass_flow / (phases[phase].rho_0 * area);
+    if speed > 0.5 * fluid.sound_speed {
+        return Err(r.at(
+            span(&g.mass_flow),
+            key("mass_flow"),
+            format!(
+                "{} kg/s through {} m^{} enters at {} m/s, above half the speed of sound \
+                 ({} m/s): a weakly-compressible fluid cannot carry it (raise sound_speed, or \
+                 widen the inlet)",
+                Num(mass_flow),
+                Num(area),
+                dim - 1,
+                Num(speed),
+                Num(0.5 * fluid.sound_speed)
+            ),
+        ));
+    }
+    // The buffer lies upstream of the plane and must be inside the domain.
+    for s in &slots {
+        let back = [0, 1, 2].map(|a| s[a] - (layers as f64 - 0.5) * dx * normal[a]);
+        for x in [*s, back] {
+            if let Some(a) = (0..dim).find(|&a| !(x[a] >= domain.lo[a] && x[a] <= domain.hi[a])) {
+                return Err(r.at(
+                    Some(t.span()),
+                    here,
+                    format!(
+                        "its buffer ({layers} layers of dx upstream of the plane) reaches \
+                         ({}) on axis {a}, outside the domain [{}, {}]: move the inlet inside",
+                        x[..dim]
+                            .iter()
+                            .map(|v| Num(*v).to_string())
+                            .collect::<Vec<_>>()
+                            .join(", "),
+                        Num(domain.lo[a]),
+                        Num(domain.hi[a])
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(inlet)
+}
+
+pub(super) fn outlet(
+    r: &Reporter,
+    ctx: &mut Context,
+    i: usize,
+    t: &Spanned<OutletFile>,
+    phases: &[Phase],
+    sim: &Simulation,
+    domain: &Domain,
+    taken: &[&str],
+) -> Result<Outlet> {
+    let key = |k: &str| format!("outlet[{i}].{k}");
+    let here = format!("outlet[{i}]");
+    ctx.locate(here.clone(), t.span());
+    let g = t.get_ref();
+    let dim = sim.dimension;
+    if sim.fluid.is_none() {
+        return Err(r.at(
+            Some(t.span()),
+            here,
+            "takes out fluid but simulation.fluid_dynamics is false: an outlet needs a moving \
+             fluid (set fluid_dynamics = true)",
+        ));
+    }
+    let name = boundary_name(
+        r,
+        &g.name,
+        key("name"),
+        phases,
+        taken,
+        "O.mdot, O.T and O.H",
+    )?;
+    let lo = r.vector(&g.lo, &key("lo"), dim)?;
+    let hi = r.vector(&g.hi, &key("hi"), dim)?;
+    if let Some(a) = (0..dim).find(|&a| hi[a] <= lo[a]) {
+        return Err(r.at(
+            span(&g.hi),
+            key("hi"),
+            format!(
+                "component {a} ({}) is not above lo ({})",
+                Num(hi[a]),
+                Num(lo[a])
+            ),
+        ));
+    }
+    if (0..dim).any(|a| hi[a] <= domain.lo[a] || lo[a] >= domain.hi[a]) {
+        return Err(r.at(Some(t.span()), here, "lies entirely outside the domain"));
+    }
+    Ok(Outlet { name, lo, hi })
+}

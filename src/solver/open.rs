@@ -1,0 +1,367 @@
+//! Open boundaries: inlets feed particles through a buffer on their patch's lattice, outlets
+//! take particles out, and both count the mass and enthalpy they move, so that the energy
+//! budget `d(stored)/dt = walls + inlets - outlets + sources` closes to round-off.
+//!
+//! An inlet's buffer is `layers` rows of particles of its fluid just upstream of its plane,
+//! all moving at the inlet's speed along its normal (their velocity is imposed, their density
+//! follows continuity like any fluid particle's, so the fluid beyond the plane feels a buffer
+//! as more fluid). When a buffer particle crosses the plane it joins the flow, and a new one
+//! takes its place `layers` spacings behind it: the rows stay on the patch's lattice, so a jet
+//! keeps its spacing. Buffer particles are held at the inlet's temperature each energy step.
+
+use super::{Solver, SolverError};
+use crate::case::{Case, CaseError, Inlet};
+use crate::particles::Particles;
+use crate::Num;
+
+/// What an inlet is set to, and what it has delivered since the start.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct InletFlow {
+    /// Mass flow [kg/s] and temperature [K] as set (the FMI inputs `I.mdot`, `I.T`).
+    pub mass_flow: f64,
+    pub temperature: f64,
+    /// Mass that has crossed the plane [kg], particles that have, and the energy the inlet
+    /// has given the fluid (particles created at its temperature, and the buffer held there),
+    /// counted from the enthalpy reference [J].
+    pub mass: f64,
+    pub particles: u64,
+    pub energy: f64,
+}
+
+/// What has left through an outlet since the start.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct OutletFlow {
+    /// Mass [kg], particles, sum of m T [kg K] and energy m cp (T - T_ref) [J].
+    pub mass: f64,
+    pub particles: u64,
+    pub mass_temp: f64,
+    pub energy: f64,
+}
+
+impl InletFlow {
+    pub fn of(inlet: &Inlet) -> Self {
+        InletFlow {
+            mass_flow: inlet.mass_flow,
+            temperature: inlet.temperature,
+            mass: 0.0,
+            particles: 0,
+            energy: 0.0,
+        }
+    }
+
+    pub fn is_valid(&self) -> bool {
+        crate::limits::MASS_FLOW.contains(self.mass_flow)
+            && crate::limits::TEMPERATURE.contains(self.temperature)
+            && self.mass.is_finite()
+            && self.mass >= 0.0
+            && self.energy.is_finite()
+    }
+}
+
+impl OutletFlow {
+    pub fn is_valid(&self) -> bool {
+        self.mass.is_finite()
+            && self.mass >= 0.0
+            && self.mass_temp.is_finite()
+            && self.energy.is_finite()
+    }
+}
+
+/// The lattice area of an inlet's patch [m^2; 2D: m per metre]: its slots times dx^(d-1).
+pub fn patch_area(inlet: &Inlet, dx: f64, dim: usize) -> f64 {
+    inlet.slots(dx, dim).len() as f64 * dx.powi(dim as i32 - 1)
+}
+
+/// Mass of one particle an inlet feeds [kg]: rho_0 dx^d.
+fn particle_mass(case: &Case, inlet: &Inlet) -> f64 {
+    let sim = &case.simulation;
+    case.phases[inlet.phase].rho_0 * sim.dx.powi(sim.dimension as i32)
+}
+
+/// Adds each inlet's buffer to the generated particles. A buffer that overlaps a particle
+/// already there (a wall, the fluid, another inlet's buffer: closer than dx/2) or lies in an
+/// outlet is an error that names the inlet and what it meets.
+pub(super) fn add_buffers(case: &Case, parts: &mut Particles) -> Result<(), CaseError> {
+    let sim = &case.simulation;
+    let (dx, dim) = (sim.dx, sim.dimension);
+    // An outlet takes out fluid: a wall inside one is a misplaced box.
+    for (k, o) in case.outlets.iter().enumerate() {
+        let wall = (0..parts.len()).find(|&i| {
+            case.phases[parts.phase[i] as usize].kind.is_wall()
+                && o.contains(parts.position(i), dim)
+        });
+        if let Some(i) = wall {
+            let p = parts.position(i);
+            return Err(case.invalid(
+                &format!("outlet[{k}]"),
+                format!(
+                    "its box overlaps wall {:?} (a particle at ({})): an outlet holds only \
+                     where fluid leaves, clear of walls",
+                    case.phases[parts.phase[i] as usize].name,
+                    p[..dim]
+                        .iter()
+                        .map(|v| format!("{v:.6e}"))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            ));
+        }
+    }
+    for (k, inlet) in case.inlets.iter().enumerate() {
+        let mut rows = Vec::new();
+        for s in inlet.slots(dx, dim) {
+            for l in 0..inlet.layers {
+                let back = (l as f64 + 0.5) * dx;
+                rows.push([0, 1, 2].map(|a| s[a] - back * inlet.normal[a]));
+            }
+        }
+        let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+        for x in &rows {
+            for a in 0..3 {
+                lo[a] = lo[a].min(x[a] - 0.5 * dx);
+                hi[a] = hi[a].max(x[a] + 0.5 * dx);
+            }
+        }
+        let near = (0..parts.len())
+            .filter(|&i| {
+                let p = parts.position(i);
+                (0..dim).all(|a| p[a] >= lo[a] && p[a] <= hi[a])
+            })
+            .find_map(|i| {
+                let p = parts.position(i);
+                rows.iter()
+                    .any(|x| {
+                        let d2: f64 = (0..3).map(|a| (p[a] - x[a]).powi(2)).sum();
+                        d2 < 0.25 * dx * dx
+                    })
+                    .then_some(i)
+            });
+        if let Some(i) = near {
+            let p = parts.position(i);
+            return Err(case.invalid(
+                &format!("inlet[{k}]"),
+                format!(
+                    "its buffer ({} layers upstream of the plane) overlaps a particle of phase \
+                     {:?} at ({}): leave the nozzle open for {} layers of dx = {} m behind the \
+                     inlet plane",
+                    inlet.layers,
+                    case.phases[parts.phase[i] as usize].name,
+                    p[..dim]
+                        .iter()
+                        .map(|v| format!("{v:.6e}"))
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                    inlet.layers,
+                    Num(dx)
+                ),
+            ));
+        }
+        if let Some(o) = case
+            .outlets
+            .iter()
+            .find(|o| rows.iter().any(|x| o.contains(*x, dim)))
+        {
+            return Err(case.invalid(
+                &format!("inlet[{k}]"),
+                format!(
+                    "its buffer lies in outlet {:?}, which would take it out as it is fed",
+                    o.name
+                ),
+            ));
+        }
+        let phase = &case.phases[inlet.phase];
+        let volume = dx.powi(dim as i32);
+        for x in rows {
+            parts.push_of_phase(x, inlet.phase, phase, volume, inlet.temperature);
+            *parts.buffer.last_mut().expect("just pushed") = k as u16 + 1;
+        }
+    }
+    Ok(())
+}
+
+/// Speed of inlet `k` along its normal [m/s]: its mass flow over rho_0 times its lattice area.
+fn inlet_speed(case: &Case, flows: &[InletFlow], k: usize) -> f64 {
+    let inlet = &case.inlets[k];
+    let sim = &case.simulation;
+    let area = patch_area(inlet, sim.dx, sim.dimension);
+    flows[k].mass_flow / (case.phases[inlet.phase].rho_0 * area)
+}
+
+/// Gives every buffer particle its inlet's velocity.
+pub(super) fn drive_buffers(case: &Case, flows: &[InletFlow], p: &mut Particles) {
+    if case.inlets.is_empty() {
+        return;
+    }
+    let v: Vec<[f64; 3]> = (0..case.inlets.len())
+        .map(|k| {
+            let s = inlet_speed(case, flows, k);
+            case.inlets[k].normal.map(|n| s * n)
+        })
+        .collect();
+    for i in 0..p.len() {
+        if let Some(k) = p.buffer[i].checked_sub(1) {
+            [p.vx[i], p.vy[i], p.vz[i]] = v[k as usize];
+        }
+    }
+}
+
+impl Solver {
+    /// Speed of inlet `k` along its normal [m/s].
+    pub(super) fn inlet_speed(&self, k: usize) -> f64 {
+        inlet_speed(&self.case, &self.inlet_flows, k)
+    }
+
+    /// After the drift: buffer particles past their inlet's plane join the flow and are
+    /// replaced behind the buffer; fluid particles in an outlet leave. Returns whether the
+    /// particles changed (the cells must be rebuilt).
+    pub(super) fn exchange_open(&mut self) -> bool {
+        if self.case.inlets.is_empty() && self.case.outlets.is_empty() {
+            return false;
+        }
+        let dim = self.case.simulation.dimension;
+        let dx = self.case.simulation.dx;
+        let t_ref = self.case.simulation.enthalpy_reference;
+        let mut changed = false;
+        // Inlets: crossings, and one new particle behind the buffer for each.
+        let n = self.parts.len();
+        for i in 0..n {
+            let Some(k) = self.parts.buffer[i].checked_sub(1).map(usize::from) else {
+                continue;
+            };
+            let inlet = &self.case.inlets[k];
+            let x = self.parts.position(i);
+            let s: f64 = (0..3)
+                .map(|a| (x[a] - inlet.center[a]) * inlet.normal[a])
+                .sum();
+            if s < 0.0 {
+                continue;
+            }
+            self.parts.buffer[i] = 0;
+            let mass = self.parts.mass[i];
+            let flow = &mut self.inlet_flows[k];
+            flow.mass += mass;
+            flow.particles += 1;
+            let back = inlet.layers as f64 * dx;
+            let at = [0, 1, 2].map(|a| x[a] - back * inlet.normal[a]);
+            let t_in = flow.temperature;
+            let m = particle_mass(&self.case, inlet);
+            let phase = &self.case.phases[inlet.phase];
+            flow.energy += m * phase.heat_cap * (t_in - t_ref);
+            let volume = dx.powi(dim as i32);
+            let v = self.parts.velocity(i);
+            self.parts
+                .push_of_phase(at, inlet.phase, phase, volume, t_in);
+            let j = self.parts.len() - 1;
+            self.parts.buffer[j] = k as u16 + 1;
+            [self.parts.vx[j], self.parts.vy[j], self.parts.vz[j]] = v;
+            changed = true;
+        }
+        // Outlets: fluid particles (not buffers) inside leave.
+        if !self.case.outlets.is_empty() {
+            let fluid = self
+                .fluid
+                .as_ref()
+                .expect("open boundaries need a moving fluid");
+            let mut i = 0;
+            while i < self.parts.len() {
+                let p = &self.parts;
+                let x = p.position(i);
+                let out = (p.buffer[i] == 0 && fluid.is_fluid(p.phase[i]))
+                    .then(|| self.case.outlets.iter().position(|o| o.contains(x, dim)))
+                    .flatten();
+                let Some(o) = out else {
+                    i += 1;
+                    continue;
+                };
+                let (m, t) = (p.mass[i], p.temp[i]);
+                let flow = &mut self.outlet_flows[o];
+                flow.mass += m;
+                flow.particles += 1;
+                flow.mass_temp += m * t;
+                flow.energy += m * p.heat_cap[i] * (t - t_ref);
+                self.parts.swap_remove(i);
+                changed = true;
+            }
+        }
+        if changed {
+            let n = self.parts.len();
+            self.cross.resize(n, 0.0);
+            self.temp_next.resize(n, 0.0);
+        }
+        changed
+    }
+
+    /// Holds every buffer particle at its inlet's temperature after an energy step (on
+    /// `temp_next`), the heat that takes counted as the inlet's.
+    pub(super) fn hold_buffers(&mut self) {
+        if self.case.inlets.is_empty() {
+            return;
+        }
+        let p = &self.parts;
+        for i in 0..p.len() {
+            if let Some(k) = p.buffer[i].checked_sub(1) {
+                let flow = &mut self.inlet_flows[k as usize];
+                flow.energy += p.capacity(i) * (flow.temperature - self.temp_next[i]);
+                self.temp_next[i] = flow.temperature;
+            }
+        }
+    }
+
+    /// Sets inlet `name`'s mass flow [kg/s] (from the next step on). Refused: NaN, a
+    /// negative flow, and a flow whose speed would exceed half the speed of sound.
+    pub fn set_inlet_flow(&mut self, name: &str, mass_flow: f64) -> Result<(), SolverError> {
+        let k = self.inlet_index(name)?;
+        let bad = |why: String| SolverError::BadOperatingPoint {
+            what: format!("mass flow {} kg/s of inlet {name:?}", Num(mass_flow)),
+            why,
+        };
+        crate::limits::MASS_FLOW.check(mass_flow).map_err(bad)?;
+        let before = self.inlet_flows[k].mass_flow;
+        self.inlet_flows[k].mass_flow = mass_flow;
+        let (speed, c0) = (self.inlet_speed(k), self.sound_speed());
+        if speed > 0.5 * c0 {
+            self.inlet_flows[k].mass_flow = before;
+            return Err(bad(format!(
+                "it enters at {} m/s, above half the speed of sound ({} m/s)",
+                Num(speed),
+                Num(0.5 * c0)
+            )));
+        }
+        Ok(())
+    }
+
+    /// Sets the temperature of what inlet `name` feeds [K].
+    pub fn set_inlet_temperature(&mut self, name: &str, t: f64) -> Result<(), SolverError> {
+        let k = self.inlet_index(name)?;
+        super::check_temperature(name, t)?;
+        self.inlet_flows[k].temperature = t;
+        Ok(())
+    }
+
+    fn inlet_index(&self, name: &str) -> Result<usize, SolverError> {
+        self.case
+            .inlets
+            .iter()
+            .position(|i| i.name == name)
+            .ok_or_else(|| SolverError::UnknownPhase(name.to_string()))
+    }
+
+    /// Each inlet's setting and totals since the start, in the case's order.
+    pub fn inlet_flows(&self) -> &[InletFlow] {
+        &self.inlet_flows
+    }
+
+    /// What has left through each outlet since the start, in the case's order.
+    pub fn outlet_flows(&self) -> &[OutletFlow] {
+        &self.outlet_flows
+    }
+
+    /// Mass of fluid phase `phase` in the simulation [kg] (buffers included).
+    pub fn phase_mass(&self, phase: usize) -> f64 {
+        let p = &self.parts;
+        (0..p.len())
+            .filter(|&i| p.phase[i] as usize == phase)
+            .map(|i| p.mass[i])
+            .sum()
+    }
+}
