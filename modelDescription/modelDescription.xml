@@ -32,6 +32,12 @@
     <Unit name="m/s2">
       <BaseUnit m="1" s="-2"/>
     </Unit>
+    <Unit name="kg/s">
+      <BaseUnit kg="1" s="-1"/>
+    </Unit>
+    <Unit name="kg">
+      <BaseUnit kg="1"/>
+    </Unit>
   </UnitDefinitions>
   <LogCategories>
     <Category name="logStatusWarning" description="Messages with status fmi2Warning"/>

@@ -2,12 +2,18 @@
 //! through an outlet box; mass and enthalpy are counted exactly, and the energy budget closes
 //! to round-off with them; states with a changed particle count restore bit for bit.
 
+mod common;
+
+use common::fmi::{fmu_of, load, ready, reals, serialized};
+use sph_thermal::fmi2::exports::*;
+use sph_thermal::fmi2::types::fmi2Status::*;
+use sph_thermal::fmi2::variables::variables;
 use sph_thermal::{Case, Solver};
 
 /// Oil (rho 850, cp 2000, k 10) pushed along a straight 2D channel 10 mm high from an inlet
 /// at x = 0 (a 10 mm segment, 320 K, `mdot` kg/s per metre) to an outlet box over the last
-/// 10 mm of the channel (x >= `length`). Plates (`plate_t`, fixed) above and below from x = 0;
-/// beside the inlet's buffer a nozzle wall at the inlet's temperature.
+/// 10 mm of the channel (x >= `length`). Plates (`plate_t`, fixed) above and below along the
+/// whole channel, the inlet's buffer (its last 4 mm of feed) included.
 fn pipe(length: f64, mdot: f64, plate_t: f64, extra: &str) -> String {
     let end = length + 0.01;
     format!(
@@ -16,12 +22,9 @@ fn pipe(length: f64, mdot: f64, plate_t: f64, extra: &str) -> String {
          [domain]\nlo = [-0.004, -0.004]\nhi = [{end}, 0.014]\n\
          [[phase]]\nname = \"oil\"\ntype = \"FLUID\"\nrho_0 = 850.0\ntemp_0 = 320.0\nheat_cap = 2000.0\nheat_cond = 10.0\ndyn_visc = 0.05\n\
          [[phase]]\nname = \"plates\"\ntype = \"WALL\"\nrho_0 = 7850.0\ntemp_0 = {plate_t}\nheat_cap = 470.0\nheat_cond = 45.0\n\
-         [[phase]]\nname = \"nozzle\"\ntype = \"WALL\"\nrho_0 = 7850.0\ntemp_0 = 320.0\nheat_cap = 470.0\nheat_cond = 45.0\n\
          [[region]]\nphase = \"oil\"\nshape = \"box\"\nlo = [0.0, 0.0]\nhi = [{length}, 0.01]\n\
-         [[region]]\nphase = \"plates\"\nshape = \"box\"\nlo = [0.0, -0.004]\nhi = [{end}, 0.0]\n\
-         [[region]]\nphase = \"plates\"\nshape = \"box\"\nlo = [0.0, 0.01]\nhi = [{end}, 0.014]\n\
-         [[region]]\nphase = \"nozzle\"\nshape = \"box\"\nlo = [-0.004, -0.004]\nhi = [0.0, 0.0]\n\
-         [[region]]\nphase = \"nozzle\"\nshape = \"box\"\nlo = [-0.004, 0.01]\nhi = [0.0, 0.014]\n\
+         [[region]]\nphase = \"plates\"\nshape = \"box\"\nlo = [-0.004, -0.004]\nhi = [{end}, 0.0]\n\
+         [[region]]\nphase = \"plates\"\nshape = \"box\"\nlo = [-0.004, 0.01]\nhi = [{end}, 0.014]\n\
          [[inlet]]\nname = \"feed\"\nphase = \"oil\"\ncenter = [0.0, 0.005]\nnormal = [1.0, 0.0]\nwidth = 0.01\nmass_flow = {mdot}\ntemperature = 320.0\n\
          [[outlet]]\nname = \"drain\"\nlo = [{length}, 0.0]\nhi = [{end}, 0.01]\n{extra}"
     )
@@ -85,4 +88,388 @@ fn mass_in_equals_mass_out_in_a_straight_pipe() {
     );
     assert!(err < 1e-12, "{err}");
     assert!(fi.particles > 300);
+}
+
+/// The terms of the energy budget since the start [J]: stored change, walls' heat into the
+/// fluid, inlets in, outlets out, temperature regions.
+fn budget(s: &Solver, stored0: f64) -> (f64, f64, f64, f64, f64) {
+    let m = s.monitors();
+    let walls: f64 = m.walls.iter().map(|w| w.energy).sum();
+    let inlets: f64 = s.inlet_flows().iter().map(|f| f.energy).sum();
+    let outlets: f64 = s.outlet_flows().iter().map(|f| f.energy).sum();
+    let holds: f64 = s.hold_energies().iter().sum();
+    (m.stored_energy - stored0, walls, inlets, outlets, holds)
+}
+
+#[test]
+fn a_heated_pipe_carries_the_wall_heat_out_of_its_outlet() {
+    // Plates at 360 K, oil in at 320 K: at steady state Q_wall = mdot cp (T_out - T_in).
+    let mut s = solver(&pipe(0.02, 1.7, 360.0, ""));
+    s.advance_by(0.3).unwrap(); // three flow-throughs
+    let e0 = s
+        .monitors()
+        .walls
+        .iter()
+        .map(|w| (w.name.clone(), w.energy))
+        .collect::<Vec<_>>();
+    let (o0, i0) = (s.outlet_flows()[0].clone(), s.inlet_flows()[0].clone());
+    let stored0 = s.monitors().stored_energy;
+    let t0 = s.time();
+    s.advance_by(0.5).unwrap();
+    let span = s.time() - t0;
+    let m = s.monitors();
+    let q = |name: &str| {
+        let w = m.walls.iter().position(|w| w.name == name).unwrap();
+        (m.walls[w].energy - e0[w].1) / span
+    };
+    let (o, i) = (&s.outlet_flows()[0], &s.inlet_flows()[0]);
+    let mdot = (o.mass - o0.mass) / span;
+    let t_out = (o.mass_temp - o0.mass_temp) / (o.mass - o0.mass);
+    let carried = mdot * 2000.0 * (t_out - 320.0);
+    let plates = q("plates");
+    let err = (plates - carried) / plates;
+    // Stored energy counted from 320 K (the whole-particle count changes by a row now and
+    // then, and a row holds m cp T of absolute energy).
+    let dmass = (i.mass - i0.mass) - (o.mass - o0.mass);
+    let stored = (m.stored_energy - stored0 - dmass * 2000.0 * 320.0) / span;
+    println!(
+        "heated pipe, {span:.2} s at steady state: plates give {plates:.4} W/m, mdot cp (T_out - \
+         T_in) = {mdot:.4} kg/s/m x 2000 x ({t_out:.4} - 320) K = {carried:.4} W/m: {:+.2} %; \
+         mdot in {:.4} kg/s/m, storage {stored:+.4} W/m",
+        100.0 * err,
+        (i.mass - i0.mass) / span,
+    );
+    assert!(t_out > 321.0, "{t_out}");
+    assert!(err.abs() < 0.02, "{err}");
+}
+
+#[test]
+fn the_budget_closes_with_inlets_outlets_walls_and_a_temperature_region() {
+    let extra = "[[temperature_region]]\nname = \"cooler\"\nphase = \"oil\"\nshape = \"box\"\n\
+                 lo = [0.008, 0.0]\nhi = [0.01, 0.01]\ntemperature = 300.0\n";
+    let mut s = solver(&pipe(0.02, 1.7, 360.0, extra));
+    let stored0 = s.monitors().stored_energy;
+    s.advance_steps(500).unwrap();
+    // The circuit changes the feed half way.
+    s.set_inlet_temperature("feed", 340.0).unwrap();
+    s.set_inlet_flow("feed", 1.2).unwrap();
+    s.advance_steps(500).unwrap();
+    let (stored, walls, inlets, outlets, holds) = budget(&s, stored0);
+    let residual = stored - (walls + inlets - outlets + holds);
+    let scale = [walls, inlets, outlets, holds]
+        .iter()
+        .fold(0.0f64, |a, b| a.max(b.abs()));
+    println!(
+        "budget over 1000 steps ({:.4} s, {} in, {} out): stored {stored:+.6e} J = walls \
+         {walls:+.6e} + inlets {inlets:+.6e} - outlets {outlets:+.6e} + cooler {holds:+.6e}; \
+         residual {:.1e} of the largest term",
+        s.elapsed(),
+        s.inlet_flows()[0].particles,
+        s.outlet_flows()[0].particles,
+        residual.abs() / scale
+    );
+    assert!(s.outlet_flows()[0].particles > 100 && holds < 0.0 && walls > 0.0);
+    assert!(residual.abs() < 1e-9 * scale, "{residual}");
+}
+
+/// Every evolving field of the particles, bit for bit.
+fn fingerprint(s: &Solver) -> Vec<u64> {
+    let p = s.particles();
+    let mut v: Vec<u64> = p.id.iter().map(|&i| i as u64).collect();
+    for f in [&p.x, &p.y, &p.vx, &p.vy, &p.rho, &p.temp, &p.mass] {
+        v.extend(f.iter().map(|x| x.to_bits()));
+    }
+    v.extend(p.buffer.iter().map(|&b| b as u64));
+    v.extend(
+        s.inlet_flows()
+            .iter()
+            .flat_map(|f| [f.mass.to_bits(), f.energy.to_bits()]),
+    );
+    v.extend(
+        s.outlet_flows()
+            .iter()
+            .flat_map(|f| [f.mass.to_bits(), f.energy.to_bits()]),
+    );
+    v
+}
+
+#[test]
+fn states_with_inflow_and_outflow_restore_bit_for_bit() {
+    // The inlet starts closed: a state from before it opened has fewer particles than later.
+    let mut s = solver(&pipe(0.02, 0.0, 360.0, ""));
+    s.advance_by(0.01).unwrap();
+    let closed = s.snapshot();
+    let n_closed = s.particles().len();
+    s.set_inlet_flow("feed", 1.7).unwrap();
+    s.advance_by(0.05).unwrap();
+    let open = s.snapshot();
+    s.advance_by(0.05).unwrap();
+    let reference = fingerprint(&s);
+    let n_open = s.particles().len();
+    // Back to the open state: the same run again.
+    s.restore(&open).unwrap();
+    s.advance_by(0.05).unwrap();
+    assert_eq!(
+        fingerprint(&s),
+        reference,
+        "rollback with inflow and outflow"
+    );
+    // Back to before the inlet opened (the setting is part of the state), then open again.
+    s.restore(&closed).unwrap();
+    assert_eq!(s.particles().len(), n_closed);
+    assert_eq!(s.inlet_flows()[0].mass_flow, 0.0);
+    s.set_inlet_flow("feed", 1.7).unwrap();
+    s.advance_by(0.05).unwrap();
+    assert_eq!(s.snapshot(), open, "a state from before the inlet opened");
+    s.advance_by(0.05).unwrap();
+    assert_eq!(fingerprint(&s), reference);
+    println!(
+        "rollback bit for bit: {n_closed} particles before the inlet opened, {n_open} after {} \
+         entered and {} left",
+        s.inlet_flows()[0].particles,
+        s.outlet_flows()[0].particles
+    );
+    assert!(s.outlet_flows()[0].particles > 0 && n_open != n_closed);
+}
+
+#[test]
+fn as_an_fmu_the_circuit_sets_the_feed_and_receives_what_drains() {
+    let text = pipe(0.02, 1.7, 360.0, "");
+    let case = Case::from_toml(&text, "<pipe>", std::path::Path::new(".")).unwrap();
+    let vars = variables(&case);
+    let vr = |name: &str| vars.iter().find(|v| v.name == name).unwrap().vr;
+    let fmu = fmu_of(&text);
+    unsafe {
+        let c = ready(&fmu, 0.0);
+        let set = |c, name: &str, x: f64| fmi2SetReal(c, [vr(name)].as_ptr(), 1, [x].as_ptr());
+        for (name, x) in [
+            ("feed.mdot", f64::NAN),
+            ("feed.mdot", -1.0),
+            ("feed.mdot", 1e4), // 1,176 m/s through the inlet: past c0 / 2
+            ("feed.T", f64::NAN),
+            ("feed.T", 0.0),
+        ] {
+            assert_eq!(set(c, name, x), fmi2Error, "{name} = {x}");
+        }
+        let get = |c, name: &str| {
+            let mut v = [0.0];
+            assert_eq!(
+                fmi2GetReal(c, [vr(name)].as_ptr(), 1, v.as_mut_ptr()),
+                fmi2OK
+            );
+            v[0]
+        };
+        let stored0 = get(c, "stored_energy");
+        let before = serialized(c);
+        let h = 0.02;
+        let run = |c| {
+            let mut t = 0.0;
+            let (mut walls, mut net, mut worst): (f64, f64, f64) = (0.0, 0.0, 0.0);
+            for k in 0..10 {
+                // The circuit's feed: warmer and slower half way.
+                if k == 5 {
+                    assert_eq!(set(c, "feed.T", 330.0), fmi2OK);
+                    assert_eq!(set(c, "feed.mdot", 1.36), fmi2OK);
+                }
+                assert_eq!(fmi2DoStep(c, t, h, 1), fmi2OK);
+                t += h;
+                walls += get(c, "plates.Q") * h;
+                net += (get(c, "feed.H") - get(c, "drain.H")) * h;
+                let want = if k < 5 { 1.7 } else { 1.36 };
+                worst = worst.max((get(c, "feed.mdot_delivered") - want).abs() / want);
+            }
+            (walls, net, worst, serialized(c))
+        };
+        let (walls, net, worst, first) = run(c);
+        let stored = get(c, "stored_energy") - stored0;
+        let residual = (stored - walls - net).abs() / net.abs().max(walls.abs());
+        println!(
+            "FMU, 10 steps of {h} s: stored {stored:+.6e} J = sum plates.Q h {walls:+.6e} J + sum \
+             (feed.H - drain.H) h {net:+.6e} J to {residual:.1e}; drain.T {:.3} K, oil.mass {:.6} \
+             kg/m; feed.mdot_delivered within {:.2} % of feed.mdot in every step ({} rows of the \
+             inlet a step)",
+            get(c, "drain.T"),
+            get(c, "oil.mass"),
+            100.0 * worst,
+            (1.36 * h / ROW * 10.0).round() / 10.0
+        );
+        assert!(residual < 1e-9, "{residual}");
+        assert!(get(c, "drain.T") > 320.0 && get(c, "drain.mdot") > 1.0);
+        // Whole particles: a step of 3.2 to 4 rows delivers its rows to one row.
+        assert!(worst < 0.34, "{worst}");
+        // Rolled back through a serialised state and run again: bit for bit, outputs too.
+        let outputs = reals(c);
+        assert_eq!(load(c, &before), (fmi2OK, fmi2OK));
+        assert_eq!(set(c, "feed.T", 320.0), fmi2OK);
+        assert_eq!(set(c, "feed.mdot", 1.7), fmi2OK);
+        let again = run(c);
+        assert_eq!(again.3, first);
+        assert_eq!(reals(c), outputs);
+        fmi2FreeInstance(c);
+    }
+}
+
+#[test]
+fn the_inlet_delivers_its_mass_flow_over_a_step() {
+    // A step long enough for 100 rows of the inlet: delivered within 1 % of the input.
+    let text = pipe(0.02, 1.7, 320.0, "");
+    let case = Case::from_toml(&text, "<pipe>", std::path::Path::new(".")).unwrap();
+    let vars = variables(&case);
+    let vr = |name: &str| vars.iter().find(|v| v.name == name).unwrap().vr;
+    let fmu = fmu_of(&text);
+    unsafe {
+        let c = ready(&fmu, 0.0);
+        let h = 0.5; // 100 rows at 0.2 m/s
+        assert_eq!(fmi2DoStep(c, 0.0, h, 1), fmi2OK);
+        let mut v = [0.0];
+        assert_eq!(
+            fmi2GetReal(c, [vr("feed.mdot_delivered")].as_ptr(), 1, v.as_mut_ptr()),
+            fmi2OK
+        );
+        let err = (v[0] - 1.7) / 1.7;
+        println!(
+            "one step of {h} s: feed.mdot_delivered {:.5} kg/s/m for feed.mdot 1.7: {:+.3} %",
+            v[0],
+            100.0 * err
+        );
+        assert!(err.abs() < 0.01, "{err}");
+        fmi2FreeInstance(c);
+    }
+}
+
+#[test]
+fn bad_inlets_and_outlets_are_case_errors_that_name_the_key() {
+    let base = pipe(0.02, 1.7, 320.0, "");
+    let cases = [
+        (
+            "phase = \"oil\"\ncenter",
+            "phase = \"water\"\ncenter",
+            "inlet[0].phase",
+            "unknown phase",
+        ),
+        (
+            "phase = \"oil\"\ncenter",
+            "phase = \"plates\"\ncenter",
+            "inlet[0].phase",
+            "FLUID",
+        ),
+        (
+            "name = \"feed\"",
+            "name = \"oil\"",
+            "inlet[0].name",
+            "phase",
+        ),
+        (
+            "name = \"drain\"",
+            "name = \"feed\"",
+            "outlet[0].name",
+            "already used",
+        ),
+        (
+            "normal = [1.0, 0.0]",
+            "normal = [0.0, 0.0]",
+            "inlet[0].normal",
+            "direction",
+        ),
+        (
+            "width = 0.01",
+            "radius = 0.01",
+            "inlet[0].radius",
+            "segment",
+        ),
+        ("width = 0.01", "width = 0.0004", "inlet[0]", "narrower"),
+        (
+            "mass_flow = 1.7",
+            "mass_flow = -1.0",
+            "inlet[0].mass_flow",
+            "kg/s",
+        ),
+        (
+            "mass_flow = 1.7",
+            "mass_flow = 50.0",
+            "inlet[0].mass_flow",
+            "speed of sound",
+        ),
+        (
+            "temperature = 320.0",
+            "temperature = -3.0",
+            "inlet[0].temperature",
+            "K",
+        ),
+        (
+            "center = [0.0, 0.005]",
+            "center = [-0.002, 0.005]",
+            "inlet[0]",
+            "outside the domain",
+        ),
+        // Into the plates: the buffer overlaps the wall.
+        (
+            "center = [0.0, 0.005]",
+            "center = [0.0, 0.008]",
+            "inlet[0]",
+            "overlaps a particle of phase \"plates\"",
+        ),
+        // Over the oil already there.
+        (
+            "center = [0.0, 0.005]",
+            "center = [0.003, 0.005]",
+            "inlet[0]",
+            "overlaps a particle of phase \"oil\"",
+        ),
+        (
+            "layers = 0",
+            "layers = 1",
+            "inlet[0].layers",
+            "kernel support",
+        ),
+        (
+            "lo = [0.02, 0.0]",
+            "lo = [0.02, -0.002]",
+            "outlet[0]",
+            "overlaps wall \"plates\"",
+        ),
+        (
+            "lo = [0.02, 0.0]\nhi = [0.03, 0.01]",
+            "lo = [0.5, 0.0]\nhi = [0.6, 0.01]",
+            "outlet[0]",
+            "outside the domain",
+        ),
+        (
+            "lo = [0.02, 0.0]",
+            "lo = [-0.003, 0.0]",
+            "inlet[0]",
+            "outlet",
+        ),
+        (
+            "fluid_dynamics = true",
+            "fluid_dynamics = false",
+            "inlet[0]",
+            "fluid_dynamics",
+        ),
+    ];
+    for (from, to, key, says) in cases {
+        let text = if from == "layers = 0" {
+            base.replace(
+                "temperature = 320.0\n[[outlet]]",
+                "temperature = 320.0\nlayers = 1\n[[outlet]]",
+            )
+        } else if from == "fluid_dynamics = true" {
+            // Without a moving fluid the fluid keys go too.
+            base.replace(from, to)
+                .replace("gravity = [0.0, 0.0]\nsound_speed = 2.0\n", "")
+        } else {
+            let (head, tail) = base.split_once("[[inlet]]").unwrap();
+            assert!(tail.contains(from), "{from}");
+            format!("{head}[[inlet]]{}", tail.replacen(from, to, 1))
+        };
+        let err = match Case::from_toml(&text, "case.toml", std::path::Path::new(".")) {
+            Err(e) => e.to_string(),
+            Ok(case) => Solver::new(case).err().expect(to).to_string(),
+        };
+        println!("{to}: {err}");
+        assert!(
+            err.contains(&format!("`{key}`")) && err.contains(says),
+            "{to}: {err}"
+        );
+    }
 }

@@ -166,6 +166,8 @@ struct Energies {
     walls: Vec<f64>,
     external: Vec<f64>,
     holds: Vec<f64>,
+    inlets: Vec<crate::solver::InletFlow>,
+    outlets: Vec<crate::solver::OutletFlow>,
 }
 
 pub struct Instance {
@@ -287,9 +289,14 @@ impl Instance {
             self.inputs[v.vr as usize] = match (v.causality, v.role) {
                 (Causality::Input, Role::WallHeatIn(_) | Role::WallGExt(_)) => 0.0,
                 (Causality::Input, Role::WallTExt(p)) => self.base_case.phases[p].temp_0,
-                (Causality::Input, Role::WallRpm(_) | Role::Gravity(_) | Role::HoldT(_)) => {
-                    v.start.expect("operating-point inputs start from the case")
-                }
+                (
+                    Causality::Input,
+                    Role::WallRpm(_)
+                    | Role::Gravity(_)
+                    | Role::HoldT(_)
+                    | Role::InletMdot(_)
+                    | Role::InletT(_),
+                ) => v.start.expect("operating-point inputs start from the case"),
                 _ => f64::NAN, // wall temperatures follow temp_0 until set
             };
         }
@@ -399,12 +406,24 @@ impl Instance {
                     let name = &self.base_case.temperature_regions[k].name;
                     solver.set_hold_temperature(name, self.inputs[v.vr as usize])
                 }
+                Role::InletMdot(k) => {
+                    let name = &self.base_case.inlets[k].name;
+                    solver.set_inlet_flow(name, self.inputs[v.vr as usize])
+                }
+                Role::InletT(k) => {
+                    let name = &self.base_case.inlets[k].name;
+                    solver.set_inlet_temperature(name, self.inputs[v.vr as usize])
+                }
                 _ => Ok(()),
             };
             r.map_err(|e| CallError::failed(e.to_string()))?;
             let name = &self.base_case.phases[match v.role {
                 Role::WallT(p) | Role::WallHeatIn(p) | Role::WallTExt(p) | Role::WallGExt(p) => p,
-                Role::WallRpm(_) | Role::Gravity(_) | Role::HoldT(_) => continue,
+                Role::WallRpm(_)
+                | Role::Gravity(_)
+                | Role::HoldT(_)
+                | Role::InletMdot(_)
+                | Role::InletT(_) => continue,
                 _ => unreachable!("only walls and the operating point have inputs"),
             }]
             .name;
@@ -485,7 +504,45 @@ impl Instance {
                 | Role::WallRpm(_)
                 | Role::Gravity(_)
                 | Role::HoldT(_)
+                | Role::InletMdot(_)
+                | Role::InletT(_)
                 | Role::Param(..) => continue,
+                Role::InletDelivered(k) => match step {
+                    Some((before, h)) => (solver.inlet_flows()[k].mass - before.inlets[k].mass) / h,
+                    None => 0.0,
+                },
+                Role::InletH(k) => match step {
+                    Some((before, h)) => {
+                        (solver.inlet_flows()[k].energy - before.inlets[k].energy) / h
+                    }
+                    None => 0.0,
+                },
+                Role::OutletMdot(k) => match step {
+                    Some((before, h)) => {
+                        (solver.outlet_flows()[k].mass - before.outlets[k].mass) / h
+                    }
+                    None => 0.0,
+                },
+                Role::OutletH(k) => match step {
+                    Some((before, h)) => {
+                        (solver.outlet_flows()[k].energy - before.outlets[k].energy) / h
+                    }
+                    None => 0.0,
+                },
+                Role::OutletT(k) => {
+                    let (now, last) = (&solver.outlet_flows()[k], outputs[v.vr as usize]);
+                    let left = step.map(|(before, _)| {
+                        let b = &before.outlets[k];
+                        (now.mass - b.mass, now.mass_temp - b.mass_temp)
+                    });
+                    match left {
+                        Some((m, mt)) if m > 0.0 => mt / m,
+                        // Nothing left: the last value, or before anything has, the fluid's.
+                        _ if last > 0.0 => last,
+                        _ => m.fluids.first().map_or(0.0, |f| f.t_mean),
+                    }
+                }
+                Role::FluidMass(p) => solver.phase_mass(p),
                 Role::HoldQ(k) => match step {
                     Some((before, h)) => (solver.hold_energies()[k] - before.holds[k]) / h,
                     None => 0.0,
@@ -738,6 +795,18 @@ impl Instance {
                             .map_err(|e| CallError::refused(e.to_string()))?;
                     }
                 }
+                Role::InletMdot(k) | Role::InletT(k) => {
+                    if let Some(solver) = &mut self.solver {
+                        let name = &self.base_case.inlets[k].name;
+                        let r = if matches!(v.role, Role::InletMdot(_)) {
+                            solver.set_inlet_flow(name, x)
+                        } else {
+                            solver.set_inlet_temperature(name, x)
+                        };
+                        r.map_err(|e| CallError::refused(e.to_string()))?;
+                    }
+                    self.inputs[*vr as usize] = x;
+                }
                 Role::Gravity(_) => {
                     self.inputs[*vr as usize] = x;
                     let g = self.gravity_input();
@@ -813,6 +882,8 @@ impl Instance {
             walls: solver.wall_energies().to_vec(),
             external: solver.external_energies().to_vec(),
             holds: solver.hold_energies().to_vec(),
+            inlets: solver.inlet_flows().to_vec(),
+            outlets: solver.outlet_flows().to_vec(),
         };
         // By the step itself, not to t + h: the substeps are the same from any start time.
         let substeps = solver.advance_by(h).map_err(|e| {

@@ -28,7 +28,7 @@ pub fn guid(case_text: &str) -> String {
 
 /// Unit definitions: name and SI base-unit exponents (kg, m, s, K).
 /// Units: exponents of kg, m, s, K, rad, and the factor to the SI combination.
-const UNITS: [(&str, [i32; 5], f64); 10] = [
+const UNITS: [(&str, [i32; 5], f64); 12] = [
     ("K", [0, 0, 0, 1, 0], 1.0),
     ("W", [1, 2, -3, 0, 0], 1.0),
     ("J", [1, 2, -2, 0, 0], 1.0),
@@ -39,6 +39,8 @@ const UNITS: [(&str, [i32; 5], f64); 10] = [
     ("W/K", [1, 2, -3, -1, 0], 1.0),
     ("rpm", [0, 0, -1, 0, 1], std::f64::consts::TAU / 60.0),
     ("m/s2", [0, 1, -2, 0, 0], 1.0),
+    ("kg/s", [1, 0, -1, 0, 0], 1.0),
+    ("kg", [1, 0, 0, 0, 0], 1.0),
 ];
 
 /// Log categories the FMU knows; `fmi2SetDebugLogging` switches them.

@@ -60,6 +60,18 @@ pub enum Role {
     /// A temperature region's temperature (input) and heat into the fluid (output).
     HoldT(usize),
     HoldQ(usize),
+    /// An inlet's mass flow and temperature (inputs), the mass flow it delivered and its
+    /// enthalpy flow (outputs).
+    InletMdot(usize),
+    InletT(usize),
+    InletDelivered(usize),
+    InletH(usize),
+    /// What left through an outlet: mass flow, mass-weighted temperature, enthalpy flow.
+    OutletMdot(usize),
+    OutletT(usize),
+    OutletH(usize),
+    /// Mass of a fluid phase in the simulation (cases with inlets or outlets).
+    FluidMass(usize),
 }
 
 impl Role {
@@ -77,7 +89,8 @@ impl Role {
             Role::WallGExt(_) => limits::CONDUCTANCE,
             Role::WallRpm(_) => limits::RPM,
             Role::Gravity(_) => limits::GRAVITY,
-            Role::HoldT(_) => limits::TEMPERATURE,
+            Role::HoldT(_) | Role::InletT(_) => limits::TEMPERATURE,
+            Role::InletMdot(_) => limits::MASS_FLOW,
             Role::Param(_, Property::HeatCap) => limits::HEAT_CAP,
             Role::Param(_, Property::HeatCond) => limits::HEAT_COND,
             _ => limits::TEMPERATURE,
@@ -253,10 +266,19 @@ pub fn variables(case: &Case) -> Vec<Variable> {
             );
         }
     }
+    let reference = case.simulation.enthalpy_reference;
     add(
         "stored_energy".into(),
-        "Heat stored in the evolving particles, sum of m cp T over fluids and evolving walls"
-            .into(),
+        if reference == 0.0 {
+            "Heat stored in the evolving particles, sum of m cp T over fluids and evolving walls"
+                .into()
+        } else {
+            format!(
+                "Heat stored in the evolving particles, sum of m cp (T - {} K) over fluids and \
+                 evolving walls",
+                crate::Num(reference)
+            )
+        },
         Output,
         "J",
         None,
@@ -347,6 +369,99 @@ pub fn variables(case: &Case) -> Vec<Variable> {
             None,
             Role::HoldQ(k),
         );
+    }
+    let t_ref = crate::Num(case.simulation.enthalpy_reference);
+    for (k, inlet) in case.inlets.iter().enumerate() {
+        let n = &inlet.name;
+        add(
+            format!("{n}.mdot"),
+            format!(
+                "Mass flow into inlet {n} (the circuit's pump sets it; the fluid enters at \
+                 mdot / (rho_0 A) along the inlet's normal), held over a communication step"
+            ),
+            Input,
+            "kg/s",
+            Some(inlet.mass_flow),
+            Role::InletMdot(k),
+        );
+        add(
+            format!("{n}.T"),
+            format!("Temperature of the fluid fed through inlet {n}"),
+            Input,
+            "K",
+            Some(inlet.temperature),
+            Role::InletT(k),
+        );
+        add(
+            format!("{n}.mdot_delivered"),
+            format!(
+                "Mass that crossed the plane of inlet {n} over the last communication step, \
+                 per second (whole particles)"
+            ),
+            Output,
+            "kg/s",
+            None,
+            Role::InletDelivered(k),
+        );
+        add(
+            format!("{n}.H"),
+            format!(
+                "Enthalpy flow into inlet {n}, mdot cp (T - {t_ref} K), averaged over the last \
+                 communication step"
+            ),
+            Output,
+            "W",
+            None,
+            Role::InletH(k),
+        );
+    }
+    for (k, outlet) in case.outlets.iter().enumerate() {
+        let n = &outlet.name;
+        add(
+            format!("{n}.mdot"),
+            format!("Mass flow out through outlet {n}, averaged over the last communication step"),
+            Output,
+            "kg/s",
+            None,
+            Role::OutletMdot(k),
+        );
+        add(
+            format!("{n}.T"),
+            format!(
+                "Mass-weighted temperature of what left through outlet {n} over the last \
+                 communication step (the last such value while nothing leaves)"
+            ),
+            Output,
+            "K",
+            None,
+            Role::OutletT(k),
+        );
+        add(
+            format!("{n}.H"),
+            format!(
+                "Enthalpy flow out through outlet {n}, sum of m cp (T - {t_ref} K) over the \
+                 last communication step, per second"
+            ),
+            Output,
+            "W",
+            None,
+            Role::OutletH(k),
+        );
+    }
+    if !(case.inlets.is_empty() && case.outlets.is_empty()) {
+        for (pi, p) in case.phases.iter().enumerate() {
+            if p.kind == PhaseKind::Fluid {
+                let n = &p.name;
+                add(
+                    format!("{n}.mass"),
+                    format!("Mass of fluid {n} in the model (inlet buffers included)"),
+                    Output,
+                    "kg",
+                    None,
+                    Role::FluidMass(pi),
+                );
+            }
+        }
     }
     vars
 }

@@ -7,7 +7,10 @@
 //! follows continuity like any fluid particle's, so the fluid beyond the plane feels a buffer
 //! as more fluid). When a buffer particle crosses the plane it joins the flow, and a new one
 //! takes its place `layers` spacings behind it: the rows stay on the patch's lattice, so a jet
-//! keeps its spacing. Buffer particles are held at the inlet's temperature each energy step.
+//! keeps its spacing. New particles enter the buffer at the inlet's temperature; in the
+//! buffer they conduct like any fluid particle (the buffer is the last stretch of the feed
+//! pipe: heat the fluid conducts upstream into it comes back with the flow), so the inlet's
+//! enthalpy flow is exactly `mdot cp (T_in - T_ref)` of the particles it creates.
 
 use super::{Solver, SolverError};
 use crate::case::{Case, CaseError, Inlet};
@@ -20,9 +23,8 @@ pub struct InletFlow {
     /// Mass flow [kg/s] and temperature [K] as set (the FMI inputs `I.mdot`, `I.T`).
     pub mass_flow: f64,
     pub temperature: f64,
-    /// Mass that has crossed the plane [kg], particles that have, and the energy the inlet
-    /// has given the fluid (particles created at its temperature, and the buffer held there),
-    /// counted from the enthalpy reference [J].
+    /// Mass that has crossed the plane [kg], particles that have, and the enthalpy of the
+    /// particles the inlet has created, `m cp (T_in - T_ref)` [J].
     pub mass: f64,
     pub particles: u64,
     pub energy: f64,
@@ -289,22 +291,6 @@ impl Solver {
             self.temp_next.resize(n, 0.0);
         }
         changed
-    }
-
-    /// Holds every buffer particle at its inlet's temperature after an energy step (on
-    /// `temp_next`), the heat that takes counted as the inlet's.
-    pub(super) fn hold_buffers(&mut self) {
-        if self.case.inlets.is_empty() {
-            return;
-        }
-        let p = &self.parts;
-        for i in 0..p.len() {
-            if let Some(k) = p.buffer[i].checked_sub(1) {
-                let flow = &mut self.inlet_flows[k as usize];
-                flow.energy += p.capacity(i) * (flow.temperature - self.temp_next[i]);
-                self.temp_next[i] = flow.temperature;
-            }
-        }
     }
 
     /// Sets inlet `name`'s mass flow [kg/s] (from the next step on). Refused: NaN, a

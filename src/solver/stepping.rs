@@ -68,7 +68,6 @@ impl Solver {
         self.accumulate_maps(dt);
         self.robin_exchange(dt);
         self.hold_temperatures();
-        self.hold_buffers();
         // Wall energy from the same pair terms and temperatures as the update, so the
         // budget closes to round-off: Q_w = -sum_{j in w} cross_j.
         if self.is_moving() {

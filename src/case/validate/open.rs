@@ -272,12 +272,16 @@ pub(super) fn inlet(
             span(&g.mass_flow),
             key("mass_flow"),
             format!(
-                "{} kg/s through {} m^{} enters at {} m/s, above half the speed of sound \
+                "{} kg/s through {} {} enters at {} m/s, above half the speed of sound \
                  ({} m/s): a weakly-compressible fluid cannot carry it (raise sound_speed, or \
                  widen the inlet)",
                 Num(mass_flow),
                 Num(area),
-                dim - 1,
+                if dim == 2 {
+                    "m (per metre of depth)"
+                } else {
+                    "m^2"
+                },
                 Num(speed),
                 Num(0.5 * fluid.sound_speed)
             ),
