@@ -171,9 +171,13 @@ pub struct WallMonitor {
 #[derive(Debug, Clone, PartialEq)]
 pub struct FluidMonitor {
     pub name: String,
+    /// Mass-weighted mean, lowest and highest temperature [K]; NaN while an outlet has
+    /// drained the phase (written as empty cells).
     pub t_mean: f64,
     pub t_min: f64,
     pub t_max: f64,
+    /// Particles of the phase in the model now.
+    pub particles: usize,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -188,6 +192,10 @@ pub struct Monitors {
     pub fluids: Vec<FluidMonitor>,
     /// Per temperature region: its name and the heat it has put into the fluid [J].
     pub holds: Vec<(String, f64)>,
+    /// With inlets or outlets: each fluid's mass `F.mass` [kg], and the mass and enthalpy
+    /// each inlet has fed (`I.M`, `I.H_total`) and each outlet let out (`O.M`, `O.H_total`)
+    /// since the start [kg, J].
+    pub open: Vec<(String, f64)>,
 }
 
 impl Monitors {
@@ -214,7 +222,38 @@ impl Monitors {
         for (name, _) in &self.holds {
             c.push(format!("{name}.E"));
         }
+        c.extend(self.open.iter().map(|o| o.0.clone()));
         c
+    }
+
+    /// Per value of [`Monitors::values`], whether it may be missing (the temperatures of a
+    /// fluid phase an outlet has drained).
+    fn may_be_missing(&self) -> Vec<bool> {
+        let mut v = vec![false; 3];
+        for w in &self.walls {
+            v.extend([false; 8]);
+            v.extend(w.external_energy.map(|_| false));
+        }
+        for f in &self.fluids {
+            v.extend([f.particles == 0; 3]);
+        }
+        v.extend(self.holds.iter().map(|_| false));
+        v.extend(self.open.iter().map(|_| false));
+        v
+    }
+
+    /// The values as CSV cells: a missing one (see [`Monitors::first_non_finite`]) empty.
+    pub fn cells(&self) -> Vec<String> {
+        self.values()
+            .iter()
+            .map(|v| {
+                if v.is_finite() {
+                    format!("{v:.12e}")
+                } else {
+                    String::new()
+                }
+            })
+            .collect()
     }
 
     pub fn values(&self) -> Vec<f64> {
@@ -236,6 +275,7 @@ impl Monitors {
             v.extend([f.t_mean, f.t_min, f.t_max]);
         }
         v.extend(self.holds.iter().map(|h| h.1));
+        v.extend(self.open.iter().map(|o| o.1));
         v
     }
 
@@ -244,8 +284,9 @@ impl Monitors {
         self.values()
             .into_iter()
             .zip(self.columns())
-            .find(|(v, _)| !v.is_finite())
-            .map(|(v, c)| (c, v))
+            .zip(self.may_be_missing())
+            .find(|((v, _), missing)| !v.is_finite() && !missing)
+            .map(|((v, c), _)| (c, v))
     }
 
     pub fn wall(&self, name: &str) -> Option<&WallMonitor> {

@@ -361,3 +361,92 @@ fn check_and_run_refuse_a_case_whose_steps_would_never_end() {
     assert!(err.contains("substeps"), "{err}");
     assert!(!out.exists(), "a refused run writes nothing");
 }
+
+#[test]
+fn a_run_with_an_inlet_and_an_outlet_writes_a_series_of_changing_particle_counts() {
+    let text = stdout_of(tool().args(["check", "tests/cases/pipe_2d.toml"]));
+    assert!(
+        text.contains("inlet \"feed\": oil at 1.7 kg/s and 320 K through 10 particles across (0.01 m), 0.2 m/s; buffer 3 layers (30 particles)")
+            && text.contains("outlet \"drain\": fluid leaves in the box from (0.02, 0) to (0.03, 0.01)"),
+        "{text}"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let out = tool()
+        .args(["run", "-q", "tests/cases/pipe_2d.toml", "-o"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let csv = std::fs::read_to_string(dir.path().join("monitors.csv")).unwrap();
+    let rows: Vec<&str> = csv.lines().collect();
+    assert!(
+        rows[0].ends_with("oil.mass,feed.M,feed.H_total,drain.M,drain.H_total"),
+        "{}",
+        rows[0]
+    );
+    let last: Vec<f64> = rows
+        .last()
+        .unwrap()
+        .split(',')
+        .map(|v| v.parse().unwrap())
+        .collect();
+    let n = last.len();
+    let (fed, drained) = (last[n - 4], last[n - 2]);
+    // 0.1 s at 1.7 kg/s per metre: 20 rows of 10 particles of 0.85 g.
+    assert!((fed - 0.17).abs() < 1e-12, "{fed}");
+    assert!(drained > 0.1, "{drained}");
+    // The series: three files, each with its own count and unique ids.
+    let pvd = std::fs::read_to_string(dir.path().join("particles.pvd")).unwrap();
+    assert_eq!(pvd.matches("<DataSet").count(), 3);
+    let mut counts = Vec::new();
+    for k in 0..3 {
+        let path = dir.path().join(format!("particles_{k:05}.vtu"));
+        let (points, temps) = read_vtu(&path);
+        let ids = read_ids(&path);
+        assert_eq!((temps.len(), ids.len()), (points, points));
+        let mut sorted = ids.clone();
+        sorted.sort_unstable();
+        sorted.dedup();
+        assert_eq!(sorted.len(), points, "ids unique in file {k}");
+        counts.push(points);
+    }
+    println!(
+        "pipe run: particles per VTK file {counts:?}, fed {fed:.4} kg/m, drained {drained:.4} kg/m"
+    );
+    assert!(
+        counts[0] != counts[1] || counts[1] != counts[2],
+        "{counts:?}"
+    );
+}
+
+/// The `id` array of a VTU file.
+fn read_ids(path: &std::path::Path) -> Vec<u32> {
+    let xml = std::fs::read_to_string(path).unwrap();
+    let mut reader = Reader::from_str(&xml);
+    let mut in_id = false;
+    loop {
+        match reader.read_event().unwrap() {
+            Event::Start(e) => {
+                in_id = e.attributes().any(|a| {
+                    let a = a.unwrap();
+                    a.key.as_ref() == b"Name" && a.value.as_ref() == b"id"
+                });
+            }
+            Event::Text(t) if in_id => {
+                let raw = base64::engine::general_purpose::STANDARD
+                    .decode(t.decode().unwrap().trim())
+                    .unwrap();
+                return raw[8..]
+                    .chunks(4)
+                    .map(|c| u32::from_le_bytes(c.try_into().unwrap()))
+                    .collect();
+            }
+            Event::Eof => panic!("no id array in {}", path.display()),
+            _ => {}
+        }
+    }
+}

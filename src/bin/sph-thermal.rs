@@ -241,6 +241,47 @@ fn check(path: &Path, iterations: usize) -> Result<()> {
             t.shape.name()
         );
     }
+    let dim = sim.dimension;
+    for (k, i) in solver.case().inlets.iter().enumerate() {
+        let slots = i.slots(sim.dx, dim).len();
+        let area = sph_thermal::solver::patch_area(i, sim.dx, dim);
+        let speed = i.mass_flow / (solver.case().phases[i.phase].rho_0 * area);
+        say!(
+            "inlet {:?}: {} at {} kg/s and {} K through {} particles across ({} {}), {} m/s; \
+             buffer {} layers ({} particles)",
+            i.name,
+            solver.case().phases[i.phase].name,
+            sph_thermal::Num(i.mass_flow),
+            sph_thermal::Num(i.temperature),
+            slots,
+            sph_thermal::Num(area),
+            if dim == 2 { "m" } else { "m^2" },
+            sph_thermal::Num(speed),
+            i.layers,
+            solver
+                .particles()
+                .buffer
+                .iter()
+                .filter(|&&b| b as usize == k + 1)
+                .count()
+        );
+    }
+    for o in &solver.case().outlets {
+        say!(
+            "outlet {:?}: fluid leaves in the box from ({}) to ({})",
+            o.name,
+            o.lo[..dim]
+                .iter()
+                .map(|v| sph_thermal::Num(*v).to_string())
+                .collect::<Vec<_>>()
+                .join(", "),
+            o.hi[..dim]
+                .iter()
+                .map(|v| sph_thermal::Num(*v).to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
     if !sim.energy_transport {
         say!("energy_transport = false: the energy equation is not solved");
     } else {

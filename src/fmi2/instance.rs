@@ -539,7 +539,12 @@ impl Instance {
                         Some((m, mt)) if m > 0.0 => mt / m,
                         // Nothing left: the last value, or before anything has, the fluid's.
                         _ if last > 0.0 => last,
-                        _ => m.fluids.first().map_or(0.0, |f| f.t_mean),
+                        _ => m
+                            .fluids
+                            .iter()
+                            .map(|f| f.t_mean)
+                            .find(|t| t.is_finite())
+                            .unwrap_or(self.base_case.simulation.enthalpy_reference),
                     }
                 }
                 Role::FluidMass(p) => solver.phase_mass(p),
@@ -577,9 +582,16 @@ impl Instance {
                     let w = &m.walls[wall_index(p)];
                     finite_or(w.t_ref, w.t_surface)
                 }
-                Role::FluidTMean(p) => m.fluids[fluid_index(p)].t_mean,
-                Role::FluidTMin(p) => m.fluids[fluid_index(p)].t_min,
-                Role::FluidTMax(p) => m.fluids[fluid_index(p)].t_max,
+                // A fluid an outlet has drained has no temperature: the last one stands.
+                Role::FluidTMean(p) => {
+                    finite_or(m.fluids[fluid_index(p)].t_mean, outputs[v.vr as usize])
+                }
+                Role::FluidTMin(p) => {
+                    finite_or(m.fluids[fluid_index(p)].t_min, outputs[v.vr as usize])
+                }
+                Role::FluidTMax(p) => {
+                    finite_or(m.fluids[fluid_index(p)].t_max, outputs[v.vr as usize])
+                }
                 Role::StoredEnergy => m.stored_energy,
             };
             if !value.is_finite() {

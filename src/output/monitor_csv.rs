@@ -21,8 +21,7 @@ impl MonitorCsv {
     }
 
     pub fn push(&mut self, m: &Monitors) -> io::Result<()> {
-        self.writer
-            .write_record(m.values().iter().map(|v| format!("{v:.12e}")))?;
+        self.writer.write_record(m.cells())?;
         self.writer.flush()
     }
 }

@@ -106,6 +106,9 @@ pub enum SolverError {
         needed: f64,
         limit: u64,
     },
+    /// Inflow has brought more particles than the case allows.
+    #[error("at t = {} s inflow has brought the model to {count} particles, past limits.max_particles = {limit}: let fluid out through an outlet, feed less, or raise the limit", crate::significant(*.time))]
+    TooManyParticles { time: f64, count: usize, limit: u64 },
     /// The fluid's stable step collapsed during a call.
     #[error("the fluid's stable step fell to {} s at t = {} s: after {} substeps in this call (at most {}) the run stops rather than hang. Reduce dt_factor, raise sound_speed or refine dx", Num(*.dt), Num(*.time), .steps, .limit)]
     StepCollapsed {
@@ -212,7 +215,9 @@ impl SolverError {
     pub fn changed_nothing(&self) -> bool {
         !matches!(
             self,
-            SolverError::Unstable { .. } | SolverError::StepCollapsed { .. }
+            SolverError::Unstable { .. }
+                | SolverError::StepCollapsed { .. }
+                | SolverError::TooManyParticles { .. }
         )
     }
 }

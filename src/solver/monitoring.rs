@@ -125,6 +125,12 @@ impl Solver {
                     t_mean,
                     t_min,
                     t_max,
+                    particles: self
+                        .parts
+                        .phase
+                        .iter()
+                        .filter(|&&q| q as usize == pi)
+                        .count(),
                 }
             })
             .collect();
@@ -143,7 +149,32 @@ impl Solver {
                 .zip(&self.hold_energy)
                 .map(|(r, e)| (r.name.clone(), *e))
                 .collect(),
+            open: self.open_monitors(),
         }
+    }
+
+    /// The open boundaries' monitors (none for a closed case).
+    fn open_monitors(&self) -> Vec<(String, f64)> {
+        let case = &self.case;
+        if case.inlets.is_empty() && case.outlets.is_empty() {
+            return Vec::new();
+        }
+        let mut v: Vec<(String, f64)> = case
+            .phases
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| p.kind == PhaseKind::Fluid)
+            .map(|(pi, p)| (format!("{}.mass", p.name), self.phase_mass(pi)))
+            .collect();
+        for (i, f) in case.inlets.iter().zip(&self.inlet_flows) {
+            v.push((format!("{}.M", i.name), f.mass));
+            v.push((format!("{}.H_total", i.name), f.energy));
+        }
+        for (o, f) in case.outlets.iter().zip(&self.outlet_flows) {
+            v.push((format!("{}.M", o.name), f.mass));
+            v.push((format!("{}.H_total", o.name), f.energy));
+        }
+        v
     }
 
     /// Builds the surface maps of the case on the walls' drawn poses (the poses their meshes

@@ -345,6 +345,14 @@ impl Solver {
             self.catch_up_energy();
         }
         self.step_deferring(dt, true);
+        let limit = self.case.limits.max_particles;
+        if self.parts.len() as u64 > limit {
+            return Err(SolverError::TooManyParticles {
+                time: self.time(),
+                count: self.parts.len(),
+                limit,
+            });
+        }
         let t = Instant::now();
         let health = self.check_health();
         self.profile.add(Pass::Checks, t);
