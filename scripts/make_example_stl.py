@@ -1,4 +1,5 @@
-"""Writes the STL parts of examples/gearbox_stl.toml (binary STL, millimetres).
+"""Writes the STL parts of examples/gearbox_stl.toml and examples/oil_jet_winding.toml
+(binary STL, millimetres).
 
     python3 scripts/make_example_stl.py        # writes examples/stl/*.stl
 
@@ -8,6 +9,8 @@
   on it has about the resolution of the particles.
 - examples/stl/spur_gear.stl: a spur gear, 24 trapezoidal teeth, tip radius 35 mm, root
   radius 30 mm, 12 mm thick, its axis along y through (60, 15, 45) mm.
+- examples/stl/end_winding.stl: the end winding of an e-motor stator as a torus about the z
+  axis through the origin, major radius 19 mm, minor radius 4.5 mm, centred at z = 12 mm.
 
 Every surface is closed and its triangles face outward (checked here by the signed volume).
 Plain Python, no packages: the files are committed, so nobody needs to run this to use them.
@@ -130,10 +133,24 @@ def gear():
     return orient(prism(profile, 9.0, 21.0, 3.0, 5.0))
 
 
+def torus(major=19.0, minor=4.5, z0=12.0, n_major=96, n_minor=24):
+    def at(i, j):
+        # Indices wrap, so the seam shares its vertices exactly.
+        u, v = 2 * math.pi * (i % n_major) / n_major, 2 * math.pi * (j % n_minor) / n_minor
+        r = major + minor * math.cos(v)
+        return (r * math.cos(u), r * math.sin(u), z0 + minor * math.sin(v))
+    out = []
+    for i in range(n_major):
+        for j in range(n_minor):
+            a, b, c, d = at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1)
+            out += [(a, b, c), (a, c, d)]
+    return orient(out)
+
+
 def main():
     out = ROOT / "examples" / "stl"
     out.mkdir(parents=True, exist_ok=True)
-    for name, tris in (("housing_cavity", housing()), ("spur_gear", gear())):
+    for name, tris in (("housing_cavity", housing()), ("spur_gear", gear()), ("end_winding", torus())):
         v = write_stl(out / f"{name}.stl", tris, name)
         print(f"{out / (name + '.stl')}: {len(tris)} triangles, {v / 1e3:.1f} cm^3")
 
