@@ -9,17 +9,60 @@ use fmi::traits::FmiImport;
 
 /// Packages the bundled case with the cdylib built for these tests.
 fn package(dir: &Path) -> PathBuf {
+    package_case(dir, "examples/emotor_cooling.toml")
+}
+
+/// Packages `case` (relative to the crate) with the cdylib built for these tests.
+fn package_case(dir: &Path, case: &str) -> PathBuf {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let exe = std::env::current_exe().unwrap();
     let lib = exe.parent().unwrap().join("libsph_thermal.so");
-    let out = dir.join("emotor_cooling.fmu");
-    sph_thermal::fmi2::package::write_fmu(
-        &root.join("examples/emotor_cooling.toml"),
-        Some(&lib),
-        &out,
+    let stem = Path::new(case).file_stem().unwrap().to_str().unwrap();
+    let out = dir.join(format!("{stem}.fmu"));
+    sph_thermal::fmi2::package::write_fmu(&root.join(case), Some(&lib), &out).unwrap();
+    out
+}
+
+#[test]
+fn fmi_crate_feeds_and_drains_the_pipe_fmu() {
+    let dir = tempfile::tempdir().unwrap();
+    let import: Fmi2Import =
+        fmi::import::from_path(package_case(dir.path(), "tests/cases/pipe_2d.toml")).unwrap();
+    let md = import.model_description();
+    let vr = |name: &str| {
+        md.model_variables
+            .variables
+            .iter()
+            .find(|v| v.name == name)
+            .unwrap_or_else(|| panic!("no variable {name}"))
+            .value_reference
+    };
+    let mut inst = import.instantiate_cs("rust", false, true).unwrap();
+    inst.setup_experiment(None, 0.0, None).unwrap();
+    inst.enter_initialization_mode().unwrap();
+    inst.exit_initialization_mode().unwrap();
+    inst.set_real(&[vr("feed.mdot"), vr("feed.T")], &[1.7, 330.0])
+        .unwrap();
+    let mut out = [0.0; 3];
+    for k in 0..4 {
+        inst.do_step(k as f64 * 0.02, 0.02, true).unwrap();
+    }
+    inst.get_real(
+        &[vr("feed.mdot_delivered"), vr("drain.mdot"), vr("oil.mass")],
+        &mut out,
     )
     .unwrap();
-    out
+    println!(
+        "fmi crate, pipe FMU after 0.08 s: feed.mdot_delivered {:.4} kg/s/m, drain.mdot {:.4} \
+         kg/s/m, oil.mass {:.6} kg/m",
+        out[0], out[1], out[2]
+    );
+    // 0.02 s steps carry 4 rows of the inlet (whole particles).
+    assert!(
+        (out[0] - 1.7).abs() < 0.25 * 1.7 && out[1] > 1.0 && out[2] > 0.1,
+        "{out:?}"
+    );
+    assert!(inst.set_real(&[vr("feed.mdot")], &[f64::NAN]).is_err());
 }
 
 #[test]

@@ -473,3 +473,128 @@ fn bad_inlets_and_outlets_are_case_errors_that_name_the_key() {
         );
     }
 }
+
+#[test]
+fn disk_and_rectangle_inlets_lay_their_patches_on_the_lattice() {
+    use sph_thermal::case::{Inlet, Patch};
+    let dx = 0.001;
+    let normal = [0.0, 0.6, 0.8];
+    let mut inlet = Inlet {
+        name: "jet".into(),
+        phase: 0,
+        center: [0.01, 0.02, 0.03],
+        normal,
+        patch: Patch::Disk { radius: 0.002 },
+        mass_flow: 0.0,
+        temperature: 300.0,
+        layers: 3,
+    };
+    let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    // A disk of radius 2 dx on a square lattice with a point at its centre: the 13 points
+    // within 2 dx.
+    let disk = inlet.slots(dx, 3);
+    assert_eq!(disk.len(), 13);
+    for s in &disk {
+        let d = [0, 1, 2].map(|a| s[a] - inlet.center[a]);
+        assert!(dot(d, normal).abs() < 1e-15, "on the plane");
+        assert!(dot(d, d).sqrt() <= 0.002 + 1e-15, "inside the disk");
+    }
+    // Neighbours on the patch are dx apart.
+    let nearest = |i: usize| {
+        (0..disk.len())
+            .filter(|&j| j != i)
+            .map(|j| {
+                let d = [0, 1, 2].map(|a| disk[i][a] - disk[j][a]);
+                dot(d, d).sqrt()
+            })
+            .fold(f64::INFINITY, f64::min)
+    };
+    assert!((0..disk.len()).all(|i| (nearest(i) - dx).abs() < 1e-15));
+    // A 4 x 2 mm rectangle, its width along x: 4 x 2 slots, lattice area 8 mm^2.
+    inlet.patch = Patch::Rectangle {
+        width: 0.004,
+        height: 0.002,
+        width_axis: [1.0, 0.0, 0.0],
+    };
+    let rect = inlet.slots(dx, 3);
+    assert_eq!(rect.len(), 8);
+    let xs: Vec<f64> = rect.iter().map(|s| s[0] - 0.01).collect();
+    assert!(xs
+        .iter()
+        .all(|x| (x.abs() - 0.0005).abs() < 1e-15 || (x.abs() - 0.0015).abs() < 1e-15));
+    let area = sph_thermal::solver::patch_area(&inlet, dx, 3);
+    assert!((area - 8e-6).abs() < 1e-18);
+}
+
+#[test]
+fn the_three_jets_of_the_example_feed_what_they_are_set_to() {
+    let case = Case::load(std::path::Path::new("examples/oil_jet_winding.toml")).unwrap();
+    let mut s = Solver::new(case).unwrap();
+    s.advance_by(0.004).unwrap();
+    for f in s.inlet_flows() {
+        // 13 slots of (1.5 mm)^2 at 0.023 kg/s: 0.925 m/s, 0.6 rows a millisecond.
+        assert!(f.particles > 0 && f.particles % 13 == 0, "{}", f.particles);
+    }
+    let fed: f64 = s.inlet_flows().iter().map(|f| f.mass).sum();
+    println!(
+        "oil-jet example, 4 ms: {} particles in through three jets, {:.4} g (set: {:.4} g)",
+        s.inlet_flows().iter().map(|f| f.particles).sum::<u64>(),
+        1e3 * fed,
+        1e3 * 3.0 * 0.023 * 0.004
+    );
+    assert!((fed - 3.0 * 0.023 * 0.004).abs() < 3.0 * 13.0 * 850.0 * 0.0015f64.powi(3));
+}
+
+#[test]
+fn inflow_past_the_particle_limit_stops_the_run_by_name() {
+    // No outlet: the inflow accumulates until the limit is passed.
+    let src = pipe(0.02, 1.7, 320.0, "[limits]\nmax_particles = 560\n").replace(
+        "[[outlet]]\nname = \"drain\"\nlo = [0.02, 0.0]\nhi = [0.03, 0.01]\n",
+        "",
+    );
+    let mut s = solver(&src);
+    let err = s.advance_by(0.1).unwrap_err().to_string();
+    println!("{err}");
+    assert!(err.contains("past limits.max_particles = 560"), "{err}");
+}
+
+#[test]
+fn a_fluid_an_outlet_drains_has_no_temperature_and_the_run_goes_on() {
+    // A 4 mm column of water falls under gravity into a drain below it.
+    let src = "[simulation]\ndimension = 2\ndx = 0.001\nend_time = 0.06\nenergy_transport = true\n\
+               fluid_dynamics = true\ngravity = [0.0, -9.81]\nsound_speed = 5.0\nnegative_pressure = false\n\
+               [output]\nmonitor_interval = 0.01\n\
+               [domain]\nlo = [-0.003, -0.003]\nhi = [0.013, 0.02]\n\
+               [[phase]]\nname = \"water\"\ntype = \"FLUID\"\nrho_0 = 1000.0\ntemp_0 = 300.0\nheat_cap = 4180.0\nheat_cond = 0.6\ndyn_visc = 0.001\n\
+               [[phase]]\nname = \"tank\"\ntype = \"WALL\"\nrho_0 = 7850.0\ntemp_0 = 300.0\nheat_cap = 470.0\nheat_cond = 45.0\n\
+               [[region]]\nphase = \"water\"\nshape = \"box\"\nlo = [0.0, 0.012]\nhi = [0.01, 0.016]\n\
+               [[region]]\nphase = \"tank\"\nshape = \"box\"\nlo = [-0.003, -0.003]\nhi = [0.013, 0.02]\nshell = 3\n\
+               [[outlet]]\nname = \"drain\"\nlo = [0.0, 0.0]\nhi = [0.01, 0.004]\n";
+    let dir = tempfile::tempdir().unwrap();
+    let case_path = dir.path().join("drain.toml");
+    std::fs::write(&case_path, src).unwrap();
+    let case = Case::load(&case_path).unwrap();
+    let mut s = Solver::new(case).unwrap();
+    let m0 = s.phase_mass(0);
+    let summary = sph_thermal::run::run(&mut s, &dir.path().join("out"), |_| {}).unwrap();
+    let water = &summary.final_monitors.fluids[0];
+    println!(
+        "drained tank: {} water particles left after {} steps, {:.4} kg/m through the drain",
+        water.particles,
+        summary.steps,
+        s.outlet_flows()[0].mass
+    );
+    assert_eq!(water.particles, 0);
+    assert!(
+        (s.outlet_flows()[0].mass - m0).abs() < 1e-15,
+        "all of it left"
+    );
+    let csv = std::fs::read_to_string(dir.path().join("out/monitors.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let last: Vec<&str> = csv.lines().last().unwrap().split(',').collect();
+    let col = header.iter().position(|c| *c == "water.T_mean").unwrap();
+    assert_eq!(
+        last[col], "",
+        "a drained fluid's temperature is an empty cell"
+    );
+}
