@@ -598,3 +598,46 @@ fn a_fluid_an_outlet_drains_has_no_temperature_and_the_run_goes_on() {
         "a drained fluid's temperature is an empty cell"
     );
 }
+
+#[test]
+fn edited_states_with_open_boundaries_are_refused_and_change_nothing() {
+    let mut s = solver(&pipe(0.02, 1.7, 320.0, ""));
+    s.advance_by(0.02).unwrap();
+    let good = s.snapshot();
+    let before = fingerprint(&s);
+    let mut edits: Vec<(&str, sph_thermal::solver::Snapshot)> = Vec::new();
+    let mut e = good.clone();
+    e.inlets[0].mass_flow = 1e5;
+    edits.push(("speed of sound", e));
+    let mut e = good.clone();
+    e.inlets[0].mass = f64::NAN;
+    edits.push(("an inlet at", e));
+    let mut e = good.clone();
+    let k = e.kinematics.as_mut().unwrap();
+    k.id[1] = k.id[0];
+    edits.push(("repeated", e));
+    let mut e = good.clone();
+    let k = e.kinematics.as_mut().unwrap();
+    let wall = k.phase.iter().position(|&p| p == 1).unwrap();
+    k.phase[wall] = 0;
+    edits.push(("wall particles of another case", e));
+    let mut e = good.clone();
+    let k = e.kinematics.as_mut().unwrap();
+    let fluid = k.phase.iter().position(|&p| p == 0).unwrap();
+    k.buffer[fluid] = 7;
+    edits.push(("buffer 7", e));
+    let mut e = good.clone();
+    let k = e.kinematics.as_mut().unwrap();
+    k.next_id = 3;
+    edits.push(("next id", e));
+    let mut e = good.clone();
+    e.kinematics.as_mut().unwrap().mass.pop();
+    edits.push(("per-particle arrays", e));
+    for (says, edited) in edits {
+        let err = s.restore(&edited).unwrap_err().to_string();
+        println!("{says}: {err}");
+        assert!(err.contains(says), "{err}");
+        assert_eq!(fingerprint(&s), before, "a refused state changes nothing");
+    }
+    s.restore(&good).unwrap();
+}

@@ -775,14 +775,26 @@ pub(super) fn validate(
     let mut inlets = Vec::with_capacity(raw.inlets.len());
     for (i, t) in raw.inlets.iter().enumerate() {
         let names: Vec<&str> = taken.iter().map(String::as_str).collect();
-        let inlet = open::inlet(&r, &mut ctx, i, t, &phases, &simulation, &domain, &names)?;
+        let known = open::Known {
+            phases: &phases,
+            sim: &simulation,
+            domain: &domain,
+            taken: &names,
+        };
+        let inlet = open::inlet(&r, &mut ctx, i, t, &known)?;
         taken.push(inlet.name.clone());
         inlets.push(inlet);
     }
     let mut outlets = Vec::with_capacity(raw.outlets.len());
     for (i, t) in raw.outlets.iter().enumerate() {
         let names: Vec<&str> = taken.iter().map(String::as_str).collect();
-        let outlet = open::outlet(&r, &mut ctx, i, t, &phases, &simulation, &domain, &names)?;
+        let known = open::Known {
+            phases: &phases,
+            sim: &simulation,
+            domain: &domain,
+            taken: &names,
+        };
+        let outlet = open::outlet(&r, &mut ctx, i, t, &known)?;
         taken.push(outlet.name.clone());
         outlets.push(outlet);
     }

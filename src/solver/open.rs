@@ -129,14 +129,12 @@ pub(super) fn add_buffers(case: &Case, parts: &mut Particles) -> Result<(), Case
                 let p = parts.position(i);
                 (0..dim).all(|a| p[a] >= lo[a] && p[a] <= hi[a])
             })
-            .find_map(|i| {
+            .find(|&i| {
                 let p = parts.position(i);
-                rows.iter()
-                    .any(|x| {
-                        let d2: f64 = (0..3).map(|a| (p[a] - x[a]).powi(2)).sum();
-                        d2 < 0.25 * dx * dx
-                    })
-                    .then_some(i)
+                rows.iter().any(|x| {
+                    let d2: f64 = (0..3).map(|a| (p[a] - x[a]).powi(2)).sum();
+                    d2 < 0.25 * dx * dx
+                })
             });
         if let Some(i) = near {
             let p = parts.position(i);
@@ -182,7 +180,7 @@ pub(super) fn add_buffers(case: &Case, parts: &mut Particles) -> Result<(), Case
 }
 
 /// Speed of inlet `k` along its normal [m/s]: its mass flow over rho_0 times its lattice area.
-fn inlet_speed(case: &Case, flows: &[InletFlow], k: usize) -> f64 {
+pub(super) fn inlet_speed(case: &Case, flows: &[InletFlow], k: usize) -> f64 {
     let inlet = &case.inlets[k];
     let sim = &case.simulation;
     let area = patch_area(inlet, sim.dx, sim.dimension);

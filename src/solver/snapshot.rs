@@ -137,6 +137,17 @@ impl Solver {
         if let Some(f) = s.inlets.iter().find(|f| !f.is_valid()) {
             return bad(format!("an inlet at {f:?}"));
         }
+        for (k, f) in s.inlets.iter().enumerate() {
+            let speed = super::open::inlet_speed(&self.case, &s.inlets, k);
+            if speed > 0.5 * self.sound_speed() {
+                return bad(format!(
+                    "inlet {:?} feeding {} kg/s, {} m/s: above half the speed of sound",
+                    self.case.inlets[k].name,
+                    Num(f.mass_flow),
+                    Num(speed)
+                ));
+            }
+        }
         if let Some(f) = s.outlets.iter().find(|f| !f.is_valid()) {
             return bad(format!("an outlet at {f:?}"));
         }
@@ -252,7 +263,12 @@ impl Solver {
                     k.drho.len(),
                 ];
                 let open = !(self.case.inlets.is_empty() && self.case.outlets.is_empty());
-                if lengths.iter().any(|&l| l != n) || (!open && n != self.parts.len()) {
+                if lengths.iter().any(|&l| l != n) {
+                    return bad(format!(
+                        "its per-particle arrays have {lengths:?} entries for {n} particle ids"
+                    ));
+                }
+                if !open && n != self.parts.len() {
                     return Err(SolverError::SnapshotMismatch {
                         particles: n,
                         expected: self.parts.len(),

@@ -55,17 +55,28 @@ fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
-#[allow(clippy::too_many_arguments)]
+/// What an open boundary is checked against: the case's phases, simulation and domain, and
+/// the names temperature regions and earlier boundaries have taken.
+pub(super) struct Known<'a> {
+    pub phases: &'a [Phase],
+    pub sim: &'a Simulation,
+    pub domain: &'a Domain,
+    pub taken: &'a [&'a str],
+}
+
 pub(super) fn inlet(
     r: &Reporter,
     ctx: &mut Context,
     i: usize,
     t: &Spanned<InletFile>,
-    phases: &[Phase],
-    sim: &Simulation,
-    domain: &Domain,
-    taken: &[&str],
+    known: &Known,
 ) -> Result<Inlet> {
+    let Known {
+        phases,
+        sim,
+        domain,
+        taken,
+    } = *known;
     let key = |k: &str| format!("inlet[{i}].{k}");
     let here = format!("inlet[{i}]");
     ctx.locate(here.clone(), t.span());
@@ -318,11 +329,14 @@ pub(super) fn outlet(
     ctx: &mut Context,
     i: usize,
     t: &Spanned<OutletFile>,
-    phases: &[Phase],
-    sim: &Simulation,
-    domain: &Domain,
-    taken: &[&str],
+    known: &Known,
 ) -> Result<Outlet> {
+    let Known {
+        phases,
+        sim,
+        domain,
+        taken,
+    } = *known;
     let key = |k: &str| format!("outlet[{i}].{k}");
     let here = format!("outlet[{i}]");
     ctx.locate(here.clone(), t.span());
