@@ -193,12 +193,13 @@ fn trial(
 // ---------------------------------------------------------------------------------------
 // Case files
 
-const SEEDS: [&str; 5] = [
+const SEEDS: [&str; 6] = [
     "examples/slab.toml",
     "examples/emotor_cooling.toml",
     "examples/composite_slab.toml",
     "tests/cases/rotor_2d.toml",
     "tests/cases/collapse_2d.toml",
+    "tests/cases/pipe_2d.toml",
 ];
 
 /// Values that have broken parsers and solvers before.

@@ -780,6 +780,7 @@ pub(super) fn validate(
             sim: &simulation,
             domain: &domain,
             taken: &names,
+            max_particles: limits.max_particles,
         };
         let inlet = open::inlet(&r, &mut ctx, i, t, &known)?;
         taken.push(inlet.name.clone());
@@ -793,6 +794,7 @@ pub(super) fn validate(
             sim: &simulation,
             domain: &domain,
             taken: &names,
+            max_particles: limits.max_particles,
         };
         let outlet = open::outlet(&r, &mut ctx, i, t, &known)?;
         taken.push(outlet.name.clone());

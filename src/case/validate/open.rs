@@ -62,6 +62,9 @@ pub(super) struct Known<'a> {
     pub sim: &'a Simulation,
     pub domain: &'a Domain,
     pub taken: &'a [&'a str],
+    /// `limits.max_particles`: a patch whose buffer alone holds more is refused before any
+    /// slot is laid.
+    pub max_particles: u64,
 }
 
 pub(super) fn inlet(
@@ -76,6 +79,7 @@ pub(super) fn inlet(
         sim,
         domain,
         taken,
+        max_particles,
     } = *known;
     let key = |k: &str| format!("inlet[{i}].{k}");
     let here = format!("inlet[{i}]");
@@ -255,6 +259,32 @@ pub(super) fn inlet(
             n
         }
     } as u32;
+    // The patch's slots along each of its sides, counted before any is laid.
+    let along: Vec<f64> = match &patch {
+        Patch::Segment { width } => vec![width / dx],
+        Patch::Rectangle { width, height, .. } => vec![width / dx, height / dx],
+        Patch::Disk { radius } => vec![2.0 * radius / dx + 1.0; 2],
+    };
+    let buffer = along.iter().product::<f64>() * layers as f64;
+    if along.iter().any(|&n| n > limits::MAX_SPACINGS_PER_AXIS) || buffer > max_particles as f64 {
+        return Err(r.at(
+            Some(t.span()),
+            here,
+            format!(
+                "its patch is {} spacings across: its buffer of {layers} layers would hold about \
+                 {} particles, past limits.max_particles = {} (or {} spacings a side): a jet or a \
+                 gallery is a few millimetres across",
+                along
+                    .iter()
+                    .map(|n| limits::count(*n))
+                    .collect::<Vec<_>>()
+                    .join(" x "),
+                limits::count(buffer),
+                limits::count(max_particles as f64),
+                limits::count(limits::MAX_SPACINGS_PER_AXIS)
+            ),
+        ));
+    }
     let inlet = Inlet {
         name,
         phase,
@@ -336,6 +366,7 @@ pub(super) fn outlet(
         sim,
         domain,
         taken,
+        ..
     } = *known;
     let key = |k: &str| format!("outlet[{i}].{k}");
     let here = format!("outlet[{i}]");
