@@ -23,11 +23,13 @@ def test_the_oil_jet_circuit_closes_its_budgets():
     )
     rows, budget = circuit(str(sph), str(OUT / "OilSump.fmu"), t_end=0.01, h=0.0025)
     print(f"oil-jet circuit over 10 ms: budget residual {budget['relative_error']:.1e}, "
-          f"mass {budget['mass_error']:.1e}; jets {1e3 * rows[-1]['fed_mdot']:.2f} g/s, winding "
+          f"mass {budget['mass_error']:.1e}; jets {1e3 * sum(r['fed_mdot'] for r in rows) / len(rows):.2f} g/s on average, winding "
           f"{rows[-1]['winding_T']:.4f} K")
     assert budget["relative_error"] < 1e-9
     assert budget["mass_error"] < 1e-12
-    # Three jets at 23 g/s each, delivered in whole particles (13 a row, 0.0029 g each).
-    assert abs(rows[-1]["fed_mdot"] - 0.069) < 0.069 * 0.3
+    # Three jets at 23 g/s each, delivered in whole rows (13 particles of 2.87 mg, one row
+    # every 1.6 ms): over the 10 ms the mean is within a row of each jet (16 %).
+    fed = sum(r["fed_mdot"] for r in rows) / len(rows)
+    assert abs(fed - 0.069) < 0.069 * 0.2, fed
     # The copper losses heat the winding faster than the first jets cool it.
     assert rows[-1]["winding_T"] > 370.0
