@@ -633,8 +633,16 @@ fn edit_state(rng: &mut fastrand::Rng, s: &mut FmuState) {
                         let n = snap.temp.len();
                         snap.temp.truncate(rng.usize(0..n.max(1)));
                     }
+                    4 if !snap.inlets.is_empty() => {
+                        let k = rng.usize(0..snap.inlets.len());
+                        match rng.u8(0..3) {
+                            0 => snap.inlets[k].mass_flow = x,
+                            1 => snap.inlets[k].temperature = x,
+                            _ => snap.inlets[k].mass = x,
+                        }
+                    }
                     _ => match &mut snap.kinematics {
-                        Some(k) => match rng.u8(0..5) {
+                        Some(k) => match rng.u8(0..9) {
                             0 => pick(rng, &mut k.x),
                             1 => pick(rng, &mut k.vy),
                             2 => pick(rng, &mut k.rho),
@@ -644,6 +652,16 @@ fn edit_state(rng: &mut fastrand::Rng, s: &mut FmuState) {
                                     k.id[rng.usize(0..n)] = k.id[rng.usize(0..n)];
                                 }
                             }
+                            4 => pick(rng, &mut k.mass),
+                            5 if !k.phase.is_empty() => {
+                                let n = k.phase.len();
+                                k.phase[rng.usize(0..n)] = rng.u16(..);
+                            }
+                            6 if !k.buffer.is_empty() => {
+                                let n = k.buffer.len();
+                                k.buffer[rng.usize(0..n)] = rng.u16(0..4);
+                            }
+                            7 => k.next_id = rng.u32(..),
                             _ => k.id.push(u32::MAX),
                         },
                         None => pick(rng, &mut snap.temp),
@@ -662,9 +680,10 @@ fn fuzz_serialised_states() {
     let emotor =
         std::fs::read_to_string(Path::new(ROOT).join("examples/emotor_cooling.toml")).unwrap();
     let rotor = std::fs::read_to_string(Path::new(ROOT).join("tests/cases/rotor_2d.toml")).unwrap();
+    let pipe = std::fs::read_to_string(Path::new(ROOT).join("tests/cases/pipe_2d.toml")).unwrap();
     let t0 = Instant::now();
-    let per_case = budget() / 2;
-    for (text, h) in [(emotor, 5.0), (rotor, 0.01)] {
+    let per_case = budget() / 3;
+    for (text, h) in [(emotor, 5.0), (rotor, 0.01), (pipe, 0.01)] {
         let nvars = variable_count(&text);
         let (f, c, bytes) = stepped(&text, h);
         let g = guid(&text);
@@ -838,7 +857,11 @@ fn fuzz_fmi_call_sequences() {
     small_limits();
     let mut rng = rng();
     let mut tally = Tally::default();
-    let cases = ["examples/emotor_cooling.toml", "tests/cases/rotor_2d.toml"];
+    let cases = [
+        "examples/emotor_cooling.toml",
+        "tests/cases/rotor_2d.toml",
+        "tests/cases/pipe_2d.toml",
+    ];
     let t0 = Instant::now();
     while t0.elapsed() < budget() {
         let path = cases[rng.usize(0..cases.len())];
