@@ -305,6 +305,12 @@ fn as_an_fmu_the_circuit_sets_the_feed_and_receives_what_drains() {
         let again = run(c);
         assert_eq!(again.3, first);
         assert_eq!(reals(c), outputs);
+        // fmi2Reset rewinds the changed particle set to the case's own: the run repeats.
+        assert_eq!(fmi2Reset(c), fmi2OK);
+        assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), fmi2OK);
+        assert_eq!(fmi2EnterInitializationMode(c), fmi2OK);
+        assert_eq!(fmi2ExitInitializationMode(c), fmi2OK);
+        assert_eq!(run(c).3, first, "after fmi2Reset");
         fmi2FreeInstance(c);
     }
 }
