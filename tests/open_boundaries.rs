@@ -176,7 +176,9 @@ fn the_budget_closes_with_inlets_outlets_walls_and_a_temperature_region() {
 fn fingerprint(s: &Solver) -> Vec<u64> {
     let p = s.particles();
     let mut v: Vec<u64> = p.id.iter().map(|&i| i as u64).collect();
-    for f in [&p.x, &p.y, &p.vx, &p.vy, &p.rho, &p.temp, &p.mass] {
+    for f in [
+        &p.x, &p.y, &p.z, &p.vx, &p.vy, &p.vz, &p.rho, &p.temp, &p.mass,
+    ] {
         v.extend(f.iter().map(|x| x.to_bits()));
     }
     v.extend(p.buffer.iter().map(|&b| b as u64));
@@ -646,4 +648,25 @@ fn edited_states_with_open_boundaries_are_refused_and_change_nothing() {
         assert_eq!(fingerprint(&s), before, "a refused state changes nothing");
     }
     s.restore(&good).unwrap();
+}
+
+#[test]
+fn a_run_with_inflow_is_the_same_on_one_thread_and_on_two() {
+    // The 3D example (18,189 particles at the start: its passes run in parallel chunks).
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let case = Case::load(std::path::Path::new("examples/oil_jet_winding.toml")).unwrap();
+            let mut s = Solver::new(case).unwrap();
+            s.advance_by(0.004).unwrap();
+            let fed: u64 = s.inlet_flows().iter().map(|f| f.particles).sum();
+            (fingerprint(&s), fed, s.particles().len())
+        })
+    };
+    let (one, fed, n) = run(1);
+    assert!(fed > 0 && n > 4096);
+    assert_eq!(run(2).0, one, "bit for bit across thread counts");
 }
