@@ -530,7 +530,7 @@ fn disk_and_rectangle_inlets_lay_their_patches_on_the_lattice() {
     assert!(xs
         .iter()
         .all(|x| (x.abs() - 0.0005).abs() < 1e-15 || (x.abs() - 0.0015).abs() < 1e-15));
-    let area = sph_thermal::solver::patch_area(&inlet, dx, 3);
+    let area = inlet.lattice_area(dx, 3);
     assert!((area - 8e-6).abs() < 1e-18);
 }
 
@@ -669,4 +669,28 @@ fn a_run_with_inflow_is_the_same_on_one_thread_and_on_two() {
     let (one, fed, n) = run(1);
     assert!(fed > 0 && n > 4096);
     assert_eq!(run(2).0, one, "bit for bit across thread counts");
+}
+
+#[test]
+fn a_feed_too_fast_set_before_initialisation_is_refused_and_a_good_one_then_runs() {
+    let text = pipe(0.02, 1.7, 320.0, "");
+    let case = Case::from_toml(&text, "<pipe>", std::path::Path::new(".")).unwrap();
+    let vars = variables(&case);
+    let vr = |name: &str| vars.iter().find(|v| v.name == name).unwrap().vr;
+    let fmu = fmu_of(&text);
+    unsafe {
+        let c = common::fmi::instantiate(&fmu);
+        assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), fmi2OK);
+        let mdot = [vr("feed.mdot")];
+        // Known from the case alone: refused at once, nothing changed.
+        assert_eq!(fmi2SetReal(c, mdot.as_ptr(), 1, [1e4].as_ptr()), fmi2Error);
+        assert_eq!(fmi2EnterInitializationMode(c), fmi2OK);
+        let mut v = [0.0];
+        assert_eq!(fmi2GetReal(c, mdot.as_ptr(), 1, v.as_mut_ptr()), fmi2OK);
+        assert_eq!(v[0], 1.7, "the start value stands");
+        assert_eq!(fmi2SetReal(c, mdot.as_ptr(), 1, [0.85].as_ptr()), fmi2OK);
+        assert_eq!(fmi2ExitInitializationMode(c), fmi2OK);
+        assert_eq!(fmi2DoStep(c, 0.0, 0.01, 1), fmi2OK);
+        fmi2FreeInstance(c);
+    }
 }

@@ -244,8 +244,8 @@ fn check(path: &Path, iterations: usize) -> Result<()> {
     let dim = sim.dimension;
     for (k, i) in solver.case().inlets.iter().enumerate() {
         let slots = i.slots(sim.dx, dim).len();
-        let area = sph_thermal::solver::patch_area(i, sim.dx, dim);
-        let speed = i.mass_flow / (solver.case().phases[i.phase].rho_0 * area);
+        let area = i.lattice_area(sim.dx, dim);
+        let speed = sph_thermal::solver::feed_speed(solver.case(), k, i.mass_flow);
         say!(
             "inlet {:?}: {} at {} kg/s and {} K through {} particles across ({} {}), {} m/s; \
              buffer {} layers ({} particles)",

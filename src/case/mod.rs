@@ -549,6 +549,17 @@ impl Inlet {
         (u, cross(n, u))
     }
 
+    /// The lattice area of the patch [m^2; 2D: m per metre]: its slots times dx^(d-1).
+    pub fn lattice_area(&self, dx: f64, dim: usize) -> f64 {
+        self.slots(dx, dim).len() as f64 * dx.powi(dim as i32 - 1)
+    }
+
+    /// The speed [m/s] at which the inlet feeds `mass_flow` [kg/s] of a fluid of reference
+    /// density `rho_0`: through its lattice area, along its normal.
+    pub fn speed(&self, mass_flow: f64, rho_0: f64, dx: f64, dim: usize) -> f64 {
+        mass_flow / (rho_0 * self.lattice_area(dx, dim))
+    }
+
     /// The patch's lattice points on the inlet plane, `dx` apart, centred on `center`.
     pub fn slots(&self, dx: f64, dim: usize) -> Vec<[f64; 3]> {
         let (u, w) = self.tangents(dim);

@@ -754,6 +754,16 @@ impl Instance {
                     range.describe()
                 )));
             }
+            // Known from the case alone: refused here, before the model is even set up.
+            if let Role::InletMdot(k) = v.role {
+                if let Some(why) = crate::solver::feed_refused(&self.base_case, k, x) {
+                    return Err(CallError::refused(format!(
+                        "{} = {} kg/s rejected: {why}",
+                        v.name,
+                        Num(x)
+                    )));
+                }
+            }
         }
         for (vr, &x) in vrs.iter().zip(values) {
             let v = self.variables[*vr as usize].clone();

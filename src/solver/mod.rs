@@ -30,7 +30,7 @@ mod stepping;
 
 pub use inputs::Spin;
 pub use monitoring::MapFrame;
-pub use open::{patch_area, InletFlow, OutletFlow};
+pub use open::{feed_refused, feed_speed, InletFlow, OutletFlow};
 pub use profile::{Pass, Profile};
 pub use snapshot::{Kinematics, Snapshot};
 

@@ -69,11 +69,6 @@ impl OutletFlow {
     }
 }
 
-/// The lattice area of an inlet's patch [m^2; 2D: m per metre]: its slots times dx^(d-1).
-pub fn patch_area(inlet: &Inlet, dx: f64, dim: usize) -> f64 {
-    inlet.slots(dx, dim).len() as f64 * dx.powi(dim as i32 - 1)
-}
-
 /// Mass of one particle an inlet feeds [kg]: rho_0 dx^d.
 fn particle_mass(case: &Case, inlet: &Inlet) -> f64 {
     let sim = &case.simulation;
@@ -181,10 +176,37 @@ pub(super) fn add_buffers(case: &Case, parts: &mut Particles) -> Result<(), Case
 
 /// Speed of inlet `k` along its normal [m/s]: its mass flow over rho_0 times its lattice area.
 pub(super) fn inlet_speed(case: &Case, flows: &[InletFlow], k: usize) -> f64 {
+    feed_speed(case, k, flows[k].mass_flow)
+}
+
+/// The speed [m/s] at which inlet `k` of `case` feeds `mass_flow` [kg/s].
+pub fn feed_speed(case: &Case, k: usize, mass_flow: f64) -> f64 {
     let inlet = &case.inlets[k];
     let sim = &case.simulation;
-    let area = patch_area(inlet, sim.dx, sim.dimension);
-    flows[k].mass_flow / (case.phases[inlet.phase].rho_0 * area)
+    inlet.speed(
+        mass_flow,
+        case.phases[inlet.phase].rho_0,
+        sim.dx,
+        sim.dimension,
+    )
+}
+
+/// Why inlet `k` of `case` cannot feed `mass_flow` [kg/s], if it cannot: faster than half the
+/// speed of sound (a weakly-compressible fluid cannot carry it).
+pub fn feed_refused(case: &Case, k: usize, mass_flow: f64) -> Option<String> {
+    let speed = feed_speed(case, k, mass_flow);
+    let c0 = case
+        .simulation
+        .fluid
+        .as_ref()
+        .map_or(0.0, |f| f.sound_speed);
+    (speed > 0.5 * c0).then(|| {
+        format!(
+            "it enters at {} m/s, above half the speed of sound ({} m/s)",
+            Num(speed),
+            Num(0.5 * c0)
+        )
+    })
 }
 
 /// Gives every buffer particle its inlet's velocity.
@@ -206,11 +228,6 @@ pub(super) fn drive_buffers(case: &Case, flows: &[InletFlow], p: &mut Particles)
 }
 
 impl Solver {
-    /// Speed of inlet `k` along its normal [m/s].
-    pub(super) fn inlet_speed(&self, k: usize) -> f64 {
-        inlet_speed(&self.case, &self.inlet_flows, k)
-    }
-
     /// After the drift: buffer particles past their inlet's plane join the flow and are
     /// replaced behind the buffer; fluid particles in an outlet leave. Returns whether the
     /// particles changed (the cells must be rebuilt).
@@ -300,17 +317,10 @@ impl Solver {
             why,
         };
         crate::limits::MASS_FLOW.check(mass_flow).map_err(bad)?;
-        let before = self.inlet_flows[k].mass_flow;
-        self.inlet_flows[k].mass_flow = mass_flow;
-        let (speed, c0) = (self.inlet_speed(k), self.sound_speed());
-        if speed > 0.5 * c0 {
-            self.inlet_flows[k].mass_flow = before;
-            return Err(bad(format!(
-                "it enters at {} m/s, above half the speed of sound ({} m/s)",
-                Num(speed),
-                Num(0.5 * c0)
-            )));
+        if let Some(why) = feed_refused(&self.case, k, mass_flow) {
+            return Err(bad(why));
         }
+        self.inlet_flows[k].mass_flow = mass_flow;
         Ok(())
     }
 

@@ -138,13 +138,11 @@ impl Solver {
             return bad(format!("an inlet at {f:?}"));
         }
         for (k, f) in s.inlets.iter().enumerate() {
-            let speed = super::open::inlet_speed(&self.case, &s.inlets, k);
-            if speed > 0.5 * self.sound_speed() {
+            if let Some(why) = super::open::feed_refused(&self.case, k, f.mass_flow) {
                 return bad(format!(
-                    "inlet {:?} feeding {} kg/s, {} m/s: above half the speed of sound",
+                    "inlet {:?} feeding {} kg/s: {why}",
                     self.case.inlets[k].name,
-                    Num(f.mass_flow),
-                    Num(speed)
+                    Num(f.mass_flow)
                 ));
             }
         }

@@ -306,8 +306,8 @@ pub(super) fn inlet(
             ),
         ));
     }
-    let area = slots.len() as f64 * dx.powi(dim as i32 - 1);
-    let speed = mass_flow / (phases[phase].rho_0 * area);
+    let area = inlet.lattice_area(dx, dim);
+    let speed = inlet.speed(mass_flow, phases[phase].rho_0, dx, dim);
     if speed > 0.5 * fluid.sound_speed {
         return Err(r.at(
             span(&g.mass_flow),
