@@ -1,10 +1,14 @@
-"""Heat-transfer maps of the STL gearbox example (examples/gearbox_stl.toml).
+"""Heat-transfer maps of the STL examples, from the last maps a run wrote.
 
-Run the case first (`sph-thermal run examples/gearbox_stl.toml`), then
+    sph-thermal run examples/gearbox_stl.toml
     .venv/bin/python scripts/plot_surface_map.py [OUTPUT_DIR]
 writes docs/img/gearbox_htc.png: the time-averaged heat flux and heat-transfer coefficient of
-the housing (its front wall left out, to see in) and of the gear, on their STL triangles, from
-the last maps written.
+the housing (its front wall left out, to see in) and of the gear, on their STL triangles.
+
+    sph-thermal run examples/oil_jet_winding.toml
+    .venv/bin/python scripts/plot_surface_map.py winding [OUTPUT_DIR]
+writes docs/img/winding_htc.png: the same for the end winding under its three jets, seen from
+the front (+z) and from above.
 """
 
 import base64
@@ -70,7 +74,48 @@ def panel(ax, points, conn, values, title, keep=None, vmin=None, vmax=None):
     return coll
 
 
+def winding(out):
+    t, (p, c, cells) = last_map(out, "winding")
+    fig = plt.figure(figsize=(12, 9))
+    rows = (
+        ("q_avg", 1e-3, "q_avg [kW/m²]", "heat flux out of the winding"),
+        ("htc_avg", 1.0, "htc_avg [W/m²/K]", "htc = <q> / <T_surface - T_ref>"),
+    )
+    # Unrolled: the angle about the motor axis against the angle about the winding's own
+    # circle (0 on its outer face, toward the housing and the jets).
+    centre = p[c].mean(axis=1)
+    theta = np.degrees(np.arctan2(centre[:, 1], centre[:, 0]))
+    radial = np.hypot(centre[:, 0], centre[:, 1]) - 0.019
+    phi = np.degrees(np.arctan2(centre[:, 2] - 0.012, radial))
+    for r, (key, scale, label, what) in enumerate(rows):
+        ax = fig.add_subplot(2, 2, 2 * r + 1, projection="3d")
+        coll = panel(ax, p, c, cells[key] * scale, f"{what}, from the front (+z)", None, 0.0)
+        ax.view_init(elev=90, azim=-90)
+        ax.set_ylabel("y [mm]")
+        fig.colorbar(coll, ax=ax, shrink=0.6, label=label)
+        ax = fig.add_subplot(2, 2, 2 * r + 2)
+        sc = ax.scatter(theta, phi, c=cells[key] * scale, s=16, marker="s", cmap="inferno", vmin=0.0)
+        for jet in (30, 90, 150):
+            ax.axvline(jet, color="w", lw=0.6, ls=":")
+        ax.set_xlabel("angle about the motor axis [deg] (jets dotted)")
+        ax.set_ylabel("angle about the winding's section [deg]\n(0: outer face)")
+        ax.set_title(f"{what}, unrolled", fontsize=10)
+        fig.colorbar(sc, ax=ax, label=label)
+    fig.suptitle(f"examples/oil_jet_winding.toml: the winding's maps averaged over 0.02 to {t:.2f} s")
+    fig.tight_layout()
+    dest = ROOT / "docs/img/winding_htc.png"
+    fig.savefig(dest, dpi=110)
+    print(f"wrote {dest}")
+    total = float(np.sum(cells["q_avg"] * cells["area"]))
+    top = cells["q_avg"][np.argsort(cells["q_avg"])[-50:]].mean()
+    print(f"winding: sum q_avg A = {total:.4f} W, mean q_avg {total / cells['area'].sum():.1f} W/m², "
+          f"the 50 highest triangles {top:.1f} W/m²")
+
+
 def main():
+    if len(sys.argv) > 1 and sys.argv[1] == "winding":
+        out = Path(sys.argv[2]) if len(sys.argv) > 2 else ROOT / "examples/output/oil_jet_winding"
+        return winding(out)
     out = Path(sys.argv[1]) if len(sys.argv) > 1 else ROOT / "examples/output/gearbox_stl"
     fig = plt.figure(figsize=(11, 9))
     t, (p, c, cells) = last_map(out, "housing")
