@@ -424,6 +424,13 @@ fn bad_inlets_and_outlets_are_case_errors_that_name_the_key() {
             "inlet[0]",
             "overlaps a particle of phase \"oil\"",
         ),
+        // At the domain's edge, feeding outward.
+        (
+            "center = [0.0, 0.005]",
+            "center = [0.0295, 0.005]",
+            "inlet[0].normal",
+            "feeds out of the domain",
+        ),
         (
             "layers = 0",
             "layers = 1",

@@ -350,6 +350,23 @@ pub(super) fn inlet(
                 ));
             }
         }
+        // What it feeds must enter the domain: a spacing downstream of the plane is inside
+        // on every axis that does not wrap.
+        let ahead = [0, 1, 2].map(|a| s[a] + dx * normal[a]);
+        let inside = |a: usize| ahead[a] >= domain.lo[a] && ahead[a] <= domain.hi[a];
+        let outside = |a: usize| !(domain.periodic[a] || inside(a));
+        if let Some(a) = (0..dim).find(|&a| outside(a)) {
+            return Err(r.at(
+                span(&g.normal),
+                key("normal"),
+                format!(
+                    "feeds out of the domain: a spacing downstream of the patch is outside it on \
+                     axis {a} ([{}, {}]); the normal points the way the fluid enters",
+                    Num(domain.lo[a]),
+                    Num(domain.hi[a])
+                ),
+            ));
+        }
     }
     Ok(inlet)
 }
