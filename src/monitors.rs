@@ -226,22 +226,6 @@ impl Monitors {
         c
     }
 
-    /// Per value of [`Monitors::values`], whether it may be missing (the temperatures of a
-    /// fluid phase an outlet has drained).
-    fn may_be_missing(&self) -> Vec<bool> {
-        let mut v = vec![false; 3];
-        for w in &self.walls {
-            v.extend([false; 8]);
-            v.extend(w.external_energy.map(|_| false));
-        }
-        for f in &self.fluids {
-            v.extend([f.particles == 0; 3]);
-        }
-        v.extend(self.holds.iter().map(|_| false));
-        v.extend(self.open.iter().map(|_| false));
-        v
-    }
-
     /// The values as CSV cells: a missing one (see [`Monitors::first_non_finite`]) empty.
     pub fn cells(&self) -> Vec<String> {
         self.values()
@@ -257,36 +241,47 @@ impl Monitors {
     }
 
     pub fn values(&self) -> Vec<f64> {
-        let mut v = vec![self.time, self.thermal_energy, self.stored_energy];
+        self.entries().into_iter().map(|e| e.0).collect()
+    }
+
+    /// Each value of [`Monitors::values`] with whether it may be missing (the temperatures
+    /// of a fluid phase an outlet has drained).
+    fn entries(&self) -> Vec<(f64, bool)> {
+        let present = |x: f64| (x, false);
+        let mut v: Vec<(f64, bool)> = [self.time, self.thermal_energy, self.stored_energy]
+            .map(present)
+            .to_vec();
         for w in &self.walls {
-            v.extend([
-                w.heat_flow,
-                w.energy,
-                w.t_mean,
-                w.t_surface,
-                w.area,
-                w.heat_flux,
-                w.t_ref,
-                w.htc,
-            ]);
-            v.extend(w.external_energy);
+            v.extend(
+                [
+                    w.heat_flow,
+                    w.energy,
+                    w.t_mean,
+                    w.t_surface,
+                    w.area,
+                    w.heat_flux,
+                    w.t_ref,
+                    w.htc,
+                ]
+                .map(present),
+            );
+            v.extend(w.external_energy.map(present));
         }
         for f in &self.fluids {
-            v.extend([f.t_mean, f.t_min, f.t_max]);
+            v.extend([f.t_mean, f.t_min, f.t_max].map(|t| (t, f.particles == 0)));
         }
-        v.extend(self.holds.iter().map(|h| h.1));
-        v.extend(self.open.iter().map(|o| o.1));
+        v.extend(self.holds.iter().map(|h| present(h.1)));
+        v.extend(self.open.iter().map(|o| present(o.1)));
         v
     }
 
     /// The first monitor that is not a finite number, by column name, if any.
     pub fn first_non_finite(&self) -> Option<(String, f64)> {
-        self.values()
+        self.entries()
             .into_iter()
             .zip(self.columns())
-            .zip(self.may_be_missing())
-            .find(|((v, _), missing)| !v.is_finite() && !missing)
-            .map(|((v, c), _)| (c, v))
+            .find(|((v, missing), _)| !v.is_finite() && !missing)
+            .map(|((v, _), c)| (c, v))
     }
 
     pub fn wall(&self, name: &str) -> Option<&WallMonitor> {

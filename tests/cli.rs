@@ -66,43 +66,49 @@ fn check_of_the_cad_example_shows_its_parts_as_placed_and_its_maps() {
     );
 }
 
-/// Reads a VTU file back: number of points and the decoded `temperature` array.
-fn read_vtu(path: &std::path::Path) -> (usize, Vec<f64>) {
+/// Reads a VTU file back: number of points and the raw bytes of the data array `name`
+/// (base64 decoded, without its byte-count header).
+fn vtu_array(path: &std::path::Path, name: &str) -> (usize, Vec<u8>) {
     let xml = std::fs::read_to_string(path).unwrap();
     let mut reader = Reader::from_str(&xml);
     let mut points = 0;
-    let mut in_temperature = false;
-    let mut temps = Vec::new();
+    let mut inside = false;
     loop {
         match reader.read_event().unwrap() {
             Event::Start(e) => {
+                inside = false;
                 for a in e.attributes() {
                     let a = a.unwrap();
                     let v = String::from_utf8(a.value.to_vec()).unwrap();
                     if a.key.as_ref() == b"NumberOfPoints" {
                         points = v.parse().unwrap();
                     }
-                    if a.key.as_ref() == b"Name" && v == "temperature" {
-                        in_temperature = true;
+                    if a.key.as_ref() == b"Name" && v == name {
+                        inside = true;
                     }
                 }
             }
-            Event::Text(t) if in_temperature => {
+            Event::Text(t) if inside => {
                 let raw = base64::engine::general_purpose::STANDARD
                     .decode(t.decode().unwrap().trim())
                     .unwrap();
                 let len = u64::from_le_bytes(raw[..8].try_into().unwrap()) as usize;
                 assert_eq!(len, raw.len() - 8, "header gives the byte count");
-                temps = raw[8..]
-                    .chunks(8)
-                    .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
-                    .collect();
-                in_temperature = false;
+                return (points, raw[8..].to_vec());
             }
-            Event::Eof => break,
+            Event::Eof => panic!("no array {name:?} in {}", path.display()),
             _ => {}
         }
     }
+}
+
+/// Number of points and the decoded `temperature` array of a VTU file.
+fn read_vtu(path: &std::path::Path) -> (usize, Vec<f64>) {
+    let (points, raw) = vtu_array(path, "temperature");
+    let temps = raw
+        .chunks(8)
+        .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
+        .collect();
     (points, temps)
 }
 
@@ -425,28 +431,9 @@ fn a_run_with_an_inlet_and_an_outlet_writes_a_series_of_changing_particle_counts
 
 /// The `id` array of a VTU file.
 fn read_ids(path: &std::path::Path) -> Vec<u32> {
-    let xml = std::fs::read_to_string(path).unwrap();
-    let mut reader = Reader::from_str(&xml);
-    let mut in_id = false;
-    loop {
-        match reader.read_event().unwrap() {
-            Event::Start(e) => {
-                in_id = e.attributes().any(|a| {
-                    let a = a.unwrap();
-                    a.key.as_ref() == b"Name" && a.value.as_ref() == b"id"
-                });
-            }
-            Event::Text(t) if in_id => {
-                let raw = base64::engine::general_purpose::STANDARD
-                    .decode(t.decode().unwrap().trim())
-                    .unwrap();
-                return raw[8..]
-                    .chunks(4)
-                    .map(|c| u32::from_le_bytes(c.try_into().unwrap()))
-                    .collect();
-            }
-            Event::Eof => panic!("no id array in {}", path.display()),
-            _ => {}
-        }
-    }
+    vtu_array(path, "id")
+        .1
+        .chunks(4)
+        .map(|c| u32::from_le_bytes(c.try_into().unwrap()))
+        .collect()
 }

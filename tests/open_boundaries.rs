@@ -35,6 +35,16 @@ fn solver(src: &str) -> Solver {
     Solver::new(case).unwrap()
 }
 
+/// The FMU of a case and its value references by variable name.
+fn fmu_and_refs(text: &str) -> (common::fmi::Fmu, std::collections::HashMap<String, u32>) {
+    let case = Case::from_toml(text, "<pipe>", std::path::Path::new(".")).unwrap();
+    let refs = variables(&case)
+        .into_iter()
+        .map(|v| (v.name, v.vr))
+        .collect();
+    (fmu_of(text), refs)
+}
+
 fn count(s: &Solver, phase: u16) -> usize {
     s.particles().phase.iter().filter(|&&p| p == phase).count()
 }
@@ -237,10 +247,8 @@ fn states_with_inflow_and_outflow_restore_bit_for_bit() {
 #[test]
 fn as_an_fmu_the_circuit_sets_the_feed_and_receives_what_drains() {
     let text = pipe(0.02, 1.7, 360.0, "");
-    let case = Case::from_toml(&text, "<pipe>", std::path::Path::new(".")).unwrap();
-    let vars = variables(&case);
-    let vr = |name: &str| vars.iter().find(|v| v.name == name).unwrap().vr;
-    let fmu = fmu_of(&text);
+    let (fmu, refs) = fmu_and_refs(&text);
+    let vr = |name: &str| refs[name];
     unsafe {
         let c = ready(&fmu, 0.0);
         let set = |c, name: &str, x: f64| fmi2SetReal(c, [vr(name)].as_ptr(), 1, [x].as_ptr());
@@ -321,10 +329,8 @@ fn as_an_fmu_the_circuit_sets_the_feed_and_receives_what_drains() {
 fn the_inlet_delivers_its_mass_flow_over_a_step() {
     // A step long enough for 100 rows of the inlet: delivered within 1 % of the input.
     let text = pipe(0.02, 1.7, 320.0, "");
-    let case = Case::from_toml(&text, "<pipe>", std::path::Path::new(".")).unwrap();
-    let vars = variables(&case);
-    let vr = |name: &str| vars.iter().find(|v| v.name == name).unwrap().vr;
-    let fmu = fmu_of(&text);
+    let (fmu, refs) = fmu_and_refs(&text);
+    let vr = |name: &str| refs[name];
     unsafe {
         let c = ready(&fmu, 0.0);
         let h = 0.5; // 100 rows at 0.2 m/s
@@ -681,10 +687,8 @@ fn a_run_with_inflow_is_the_same_on_one_thread_and_on_two() {
 #[test]
 fn a_feed_too_fast_set_before_initialisation_is_refused_and_a_good_one_then_runs() {
     let text = pipe(0.02, 1.7, 320.0, "");
-    let case = Case::from_toml(&text, "<pipe>", std::path::Path::new(".")).unwrap();
-    let vars = variables(&case);
-    let vr = |name: &str| vars.iter().find(|v| v.name == name).unwrap().vr;
-    let fmu = fmu_of(&text);
+    let (fmu, refs) = fmu_and_refs(&text);
+    let vr = |name: &str| refs[name];
     unsafe {
         let c = common::fmi::instantiate(&fmu);
         assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), fmi2OK);

@@ -551,7 +551,9 @@ impl Inlet {
 
     /// The lattice area of the patch [m^2; 2D: m per metre]: its slots times dx^(d-1).
     pub fn lattice_area(&self, dx: f64, dim: usize) -> f64 {
-        self.slots(dx, dim).len() as f64 * dx.powi(dim as i32 - 1)
+        let mut slots = 0usize;
+        self.for_each_slot(dx, dim, |_| slots += 1);
+        slots as f64 * dx.powi(dim as i32 - 1)
     }
 
     /// The speed [m/s] at which the inlet feeds `mass_flow` [kg/s] of a fluid of reference
@@ -562,37 +564,40 @@ impl Inlet {
 
     /// The patch's lattice points on the inlet plane, `dx` apart, centred on `center`.
     pub fn slots(&self, dx: f64, dim: usize) -> Vec<[f64; 3]> {
+        let mut out = Vec::new();
+        self.for_each_slot(dx, dim, |x| out.push(x));
+        out
+    }
+
+    /// Calls `f` with each of [`Self::slots`], without collecting them (the speed is asked
+    /// for every fluid step).
+    fn for_each_slot(&self, dx: f64, dim: usize, mut f: impl FnMut([f64; 3])) {
         let (u, w) = self.tangents(dim);
-        let row = |n: usize| -> Vec<f64> {
-            (0..n)
-                .map(|i| (i as f64 - 0.5 * (n as f64 - 1.0)) * dx)
-                .collect()
-        };
+        // `n` points `dx` apart, centred on 0.
+        let at = |k: usize, n: usize| (k as f64 - 0.5 * (n as f64 - 1.0)) * dx;
         let count = |l: f64| (l / dx).round().max(0.0) as usize;
-        let (a, b, disk): (Vec<f64>, Vec<f64>, Option<f64>) = match &self.patch {
-            Patch::Segment { width } => (row(count(*width)), vec![0.0], None),
-            Patch::Rectangle { width, height, .. } => {
-                (row(count(*width)), row(count(*height)), None)
-            }
+        let (na, nb, disk) = match &self.patch {
+            Patch::Segment { width } => (count(*width), 1, None),
+            Patch::Rectangle { width, height, .. } => (count(*width), count(*height), None),
             Patch::Disk { radius } => {
                 let n = (2.0 * radius / dx).ceil() as usize + 1;
-                (row(n), row(n), Some(*radius))
+                (n, n, Some(*radius))
             }
         };
-        let mut out = Vec::new();
-        for &s in &a {
-            for &t in &b {
+        for ka in 0..na {
+            let s = at(ka, na);
+            for kb in 0..nb {
+                let t = at(kb, nb);
                 if disk.is_some_and(|r| s * s + t * t > r * r) {
                     continue;
                 }
-                out.push([
+                f([
                     self.center[0] + s * u[0] + t * w[0],
                     self.center[1] + s * u[1] + t * w[1],
                     self.center[2] + s * u[2] + t * w[2],
                 ]);
             }
         }
-        out
     }
 }
 

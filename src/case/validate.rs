@@ -55,6 +55,48 @@ impl Reporter<'_> {
         }
     }
 
+    /// The index of the phase a key names, or an error that lists the defined ones.
+    fn phase(&self, name: &Spanned<String>, key: &str, phases: &[Phase]) -> Result<usize> {
+        phases
+            .iter()
+            .position(|p| p.name == *name.get_ref())
+            .ok_or_else(|| {
+                self.at(
+                    span(name),
+                    key,
+                    format!(
+                        "names unknown phase {:?}; defined phases: {}",
+                        name.get_ref(),
+                        phases
+                            .iter()
+                            .map(|q| q.name.as_str())
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                )
+            })
+    }
+
+    /// The index of the FLUID phase a key names; a wall is refused with `why` (what the
+    /// table does with the fluid).
+    fn fluid_phase(
+        &self,
+        name: &Spanned<String>,
+        key: &str,
+        phases: &[Phase],
+        why: &str,
+    ) -> Result<usize> {
+        let phase = self.phase(name, key, phases)?;
+        if phases[phase].kind != PhaseKind::Fluid {
+            return Err(self.at(
+                span(name),
+                key,
+                format!("{:?} is a wall: {why}", name.get_ref()),
+            ));
+        }
+        Ok(phase)
+    }
+
     /// A coordinate vector with exactly `dim` entries, padded with 0 to three.
     fn vector(&self, v: &Spanned<Vec<f64>>, key: &str, dim: usize) -> Result<[f64; 3]> {
         let xs = v.get_ref();
@@ -771,32 +813,23 @@ pub(super) fn validate(
         temperature_regions.push(held);
     }
 
+    // Inlets and outlets name FMI variables beside the temperature regions and each other.
     let mut taken: Vec<String> = temperature_regions.iter().map(|t| t.name.clone()).collect();
+    let known = open::Known {
+        phases: &phases,
+        sim: &simulation,
+        domain: &domain,
+        max_particles: limits.max_particles,
+    };
     let mut inlets = Vec::with_capacity(raw.inlets.len());
     for (i, t) in raw.inlets.iter().enumerate() {
-        let names: Vec<&str> = taken.iter().map(String::as_str).collect();
-        let known = open::Known {
-            phases: &phases,
-            sim: &simulation,
-            domain: &domain,
-            taken: &names,
-            max_particles: limits.max_particles,
-        };
-        let inlet = open::inlet(&r, &mut ctx, i, t, &known)?;
+        let inlet = open::inlet(&r, &mut ctx, i, t, &known, &taken)?;
         taken.push(inlet.name.clone());
         inlets.push(inlet);
     }
     let mut outlets = Vec::with_capacity(raw.outlets.len());
     for (i, t) in raw.outlets.iter().enumerate() {
-        let names: Vec<&str> = taken.iter().map(String::as_str).collect();
-        let known = open::Known {
-            phases: &phases,
-            sim: &simulation,
-            domain: &domain,
-            taken: &names,
-            max_particles: limits.max_particles,
-        };
-        let outlet = open::outlet(&r, &mut ctx, i, t, &known)?;
+        let outlet = open::outlet(&r, &mut ctx, i, t, &known, &taken)?;
         taken.push(outlet.name.clone());
         outlets.push(outlet);
     }
@@ -1038,6 +1071,22 @@ fn validate_domain(r: &Reporter, raw: &CaseFile, sim: &Simulation) -> Result<Dom
     Ok(Domain { lo, hi, periodic })
 }
 
+/// The keys of the built-in shapes of a region or a temperature region table (two serde
+/// structs with the same fields).
+macro_rules! shape_keys {
+    ($g:expr) => {
+        ShapeKeys {
+            lo: $g.lo.as_ref(),
+            hi: $g.hi.as_ref(),
+            center: $g.center.as_ref(),
+            radius: $g.radius.as_ref(),
+            axis: $g.axis.as_ref(),
+            length: $g.length.as_ref(),
+        }
+    };
+}
+use shape_keys;
+
 /// The keys of the built-in shapes, from a region or a temperature region.
 struct ShapeKeys<'a> {
     lo: Option<&'a Spanned<Vec<f64>>>,
@@ -1104,6 +1153,22 @@ fn builtin_shape(
         },
         ShapeKind::Csv | ShapeKind::Stl => unreachable!("the caller's shapes"),
     })
+}
+
+/// A table's shape must reach into the domain (`here` names the table).
+fn touches_domain(
+    r: &Reporter,
+    at: std::ops::Range<usize>,
+    here: &str,
+    shape: &Shape,
+    dim: usize,
+    domain: &Domain,
+) -> Result<()> {
+    let (lo, hi) = crate::geometry::shape_bounds(shape, dim);
+    if (0..dim).any(|a| hi[a] <= domain.lo[a] || lo[a] >= domain.hi[a]) {
+        return Err(r.at(Some(at), here, "lies entirely outside the domain"));
+    }
+    Ok(())
 }
 
 /// Whether `name` can stand in a file name or an FMI variable name: non-empty, of ASCII
@@ -1208,24 +1273,7 @@ fn validate_region(
             "is not used with shape \"csv\": the file's phase column names each particle's phase",
         )),
         (None, ShapeKind::Csv) => None,
-        (Some(p), _) => match phases.iter().position(|q| &q.name == p.get_ref()) {
-            Some(idx) => Some(idx),
-            None => {
-                return Err(r.at(
-                    span(p),
-                    key("phase"),
-                    format!(
-                        "names unknown phase {:?}; defined phases: {}",
-                        p.get_ref(),
-                        phases
-                            .iter()
-                            .map(|q| q.name.as_str())
-                            .collect::<Vec<_>>()
-                            .join(", ")
-                    ),
-                ))
-            }
-        },
+        (Some(p), _) => Some(r.phase(p, &key("phase"), phases)?),
         (None, _) => return Err(need("phase")),
     };
 
@@ -1237,15 +1285,7 @@ fn validate_region(
             shape
         }
         kind @ (ShapeKind::Box | ShapeKind::Cylinder | ShapeKind::Sphere) => {
-            let keys = ShapeKeys {
-                lo: g.lo.as_ref(),
-                hi: g.hi.as_ref(),
-                center: g.center.as_ref(),
-                radius: g.radius.as_ref(),
-                axis: g.axis.as_ref(),
-                length: g.length.as_ref(),
-            };
-            builtin_shape(r, kind, &keys, &key, &need, dim)?
+            builtin_shape(r, kind, &shape_keys!(g), &key, &need, dim)?
         }
         ShapeKind::Csv => {
             let f = g.file.as_ref().ok_or_else(|| need("file"))?;

@@ -494,6 +494,11 @@ impl Instance {
                 .expect("every fluid phase has a monitor")
         };
         let finite_or = |v: f64, fallback: f64| if v.is_finite() { v } else { fallback };
+        // A cumulative total `now` over the last step, per second (0 before any step): what a
+        // system side integrating the output over the step receives exactly.
+        let per_step = |now: f64, then: &dyn Fn(&Energies) -> f64| {
+            step.map_or(0.0, |(before, h)| (now - then(before)) / h)
+        };
         for v in &self.variables {
             let value = match v.role {
                 Role::WallT(p) if v.causality == Causality::Output => m.walls[wall_index(p)].t_mean,
@@ -507,28 +512,18 @@ impl Instance {
                 | Role::InletMdot(_)
                 | Role::InletT(_)
                 | Role::Param(..) => continue,
-                Role::InletDelivered(k) => match step {
-                    Some((before, h)) => (solver.inlet_flows()[k].mass - before.inlets[k].mass) / h,
-                    None => 0.0,
-                },
-                Role::InletH(k) => match step {
-                    Some((before, h)) => {
-                        (solver.inlet_flows()[k].energy - before.inlets[k].energy) / h
-                    }
-                    None => 0.0,
-                },
-                Role::OutletMdot(k) => match step {
-                    Some((before, h)) => {
-                        (solver.outlet_flows()[k].mass - before.outlets[k].mass) / h
-                    }
-                    None => 0.0,
-                },
-                Role::OutletH(k) => match step {
-                    Some((before, h)) => {
-                        (solver.outlet_flows()[k].energy - before.outlets[k].energy) / h
-                    }
-                    None => 0.0,
-                },
+                Role::InletDelivered(k) => {
+                    per_step(solver.inlet_flows()[k].mass, &|b| b.inlets[k].mass)
+                }
+                Role::InletH(k) => {
+                    per_step(solver.inlet_flows()[k].energy, &|b| b.inlets[k].energy)
+                }
+                Role::OutletMdot(k) => {
+                    per_step(solver.outlet_flows()[k].mass, &|b| b.outlets[k].mass)
+                }
+                Role::OutletH(k) => {
+                    per_step(solver.outlet_flows()[k].energy, &|b| b.outlets[k].energy)
+                }
                 Role::OutletT(k) => {
                     let (now, last) = (&solver.outlet_flows()[k], outputs[v.vr as usize]);
                     let left = step.map(|(before, _)| {
@@ -548,10 +543,7 @@ impl Instance {
                     }
                 }
                 Role::FluidMass(p) => solver.phase_mass(p),
-                Role::HoldQ(k) => match step {
-                    Some((before, h)) => (solver.hold_energies()[k] - before.holds[k]) / h,
-                    None => 0.0,
-                },
+                Role::HoldQ(k) => per_step(solver.hold_energies()[k], &|b| b.holds[k]),
                 Role::WallQExt(p) => match step {
                     Some((before, h)) => (solver.external_energies()[p] - before.external[p]) / h,
                     None => solver.external_heat_flow(p),

@@ -69,10 +69,25 @@ impl OutletFlow {
     }
 }
 
-/// Mass of one particle an inlet feeds [kg]: rho_0 dx^d.
-fn particle_mass(case: &Case, inlet: &Inlet) -> f64 {
+/// A particle's position in a message.
+fn position_text(p: [f64; 3], dim: usize) -> String {
+    p[..dim]
+        .iter()
+        .map(|v| format!("{v:.6e}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// Adds a particle at `x` to the buffer of inlet `k`, at temperature `temp`, with the
+/// lattice volume dx^d; returns its index.
+fn push_buffer(case: &Case, parts: &mut Particles, k: usize, x: [f64; 3], temp: f64) -> usize {
+    let inlet = &case.inlets[k];
     let sim = &case.simulation;
-    case.phases[inlet.phase].rho_0 * sim.dx.powi(sim.dimension as i32)
+    let volume = sim.dx.powi(sim.dimension as i32);
+    parts.push_of_phase(x, inlet.phase, &case.phases[inlet.phase], volume, temp);
+    let j = parts.len() - 1;
+    parts.buffer[j] = k as u16 + 1;
+    j
 }
 
 /// Adds each inlet's buffer to the generated particles. A buffer that overlaps a particle
@@ -95,11 +110,7 @@ pub(super) fn add_buffers(case: &Case, parts: &mut Particles) -> Result<(), Case
                     "its box overlaps wall {:?} (a particle at ({})): an outlet holds only \
                      where fluid leaves, clear of walls",
                     case.phases[parts.phase[i] as usize].name,
-                    p[..dim]
-                        .iter()
-                        .map(|v| format!("{v:.6e}"))
-                        .collect::<Vec<_>>()
-                        .join(", ")
+                    position_text(p, dim)
                 ),
             ));
         }
@@ -141,11 +152,7 @@ pub(super) fn add_buffers(case: &Case, parts: &mut Particles) -> Result<(), Case
                      inlet plane",
                     inlet.layers,
                     case.phases[parts.phase[i] as usize].name,
-                    p[..dim]
-                        .iter()
-                        .map(|v| format!("{v:.6e}"))
-                        .collect::<Vec<_>>()
-                        .join(", "),
+                    position_text(p, dim),
                     inlet.layers,
                     Num(dx)
                 ),
@@ -164,11 +171,8 @@ pub(super) fn add_buffers(case: &Case, parts: &mut Particles) -> Result<(), Case
                 ),
             ));
         }
-        let phase = &case.phases[inlet.phase];
-        let volume = dx.powi(dim as i32);
         for x in rows {
-            parts.push_of_phase(x, inlet.phase, phase, volume, inlet.temperature);
-            *parts.buffer.last_mut().expect("just pushed") = k as u16 + 1;
+            push_buffer(case, parts, k, x, inlet.temperature);
         }
     }
     Ok(())
@@ -261,15 +265,9 @@ impl Solver {
             let back = inlet.layers as f64 * dx;
             let at = [0, 1, 2].map(|a| x[a] - back * inlet.normal[a]);
             let t_in = flow.temperature;
-            let m = particle_mass(&self.case, inlet);
-            let phase = &self.case.phases[inlet.phase];
-            flow.energy += m * phase.heat_cap * (t_in - t_ref);
-            let volume = dx.powi(dim as i32);
             let v = self.parts.velocity(i);
-            self.parts
-                .push_of_phase(at, inlet.phase, phase, volume, t_in);
-            let j = self.parts.len() - 1;
-            self.parts.buffer[j] = k as u16 + 1;
+            let j = push_buffer(&self.case, &mut self.parts, k, at, t_in);
+            self.inlet_flows[k].energy += self.parts.capacity(j) * (t_in - t_ref);
             [self.parts.vx[j], self.parts.vy[j], self.parts.vz[j]] = v;
             changed = true;
         }

@@ -2,10 +2,12 @@
 
 use toml::Spanned;
 
-use super::{builtin_shape, plain_name, span, Context, Result, ShapeKeys};
+use super::{
+    builtin_shape, plain_name, shape_keys, span, touches_domain, Context, Result, ShapeKeys,
+};
 use crate::case::error::Reporter;
 use crate::case::file::{ShapeKind, TemperatureRegionFile};
-use crate::case::{Domain, Phase, PhaseKind, Simulation, TemperatureRegion};
+use crate::case::{Domain, Phase, Simulation, TemperatureRegion};
 use crate::limits;
 
 pub(super) fn temperature_region(
@@ -41,27 +43,12 @@ pub(super) fn temperature_region(
             ),
         ));
     }
-    let phase = phases
-        .iter()
-        .position(|p| p.name == *g.phase.get_ref())
-        .ok_or_else(|| {
-            r.at(
-                span(&g.phase),
-                key("phase"),
-                format!("names unknown phase {:?}", g.phase.get_ref()),
-            )
-        })?;
-    if phases[phase].kind != PhaseKind::Fluid {
-        return Err(r.at(
-            span(&g.phase),
-            key("phase"),
-            format!(
-                "{:?} is a wall: a temperature region holds a FLUID (a wall's temperature is \
-                 its own input)",
-                g.phase.get_ref()
-            ),
-        ));
-    }
+    let phase = r.fluid_phase(
+        &g.phase,
+        &key("phase"),
+        phases,
+        "a temperature region holds a FLUID (a wall's temperature is its own input)",
+    )?;
     let temperature = r.ranged(&g.temperature, &key("temperature"), limits::TEMPERATURE)?;
     let need = |k: &str| {
         r.at(
@@ -72,15 +59,7 @@ pub(super) fn temperature_region(
     };
     let shape = match *g.shape.get_ref() {
         kind @ (ShapeKind::Box | ShapeKind::Cylinder) => {
-            let keys = ShapeKeys {
-                lo: g.lo.as_ref(),
-                hi: g.hi.as_ref(),
-                center: g.center.as_ref(),
-                radius: g.radius.as_ref(),
-                axis: g.axis.as_ref(),
-                length: g.length.as_ref(),
-            };
-            builtin_shape(r, kind, &keys, &key, &need, dim)?
+            builtin_shape(r, kind, &shape_keys!(g), &key, &need, dim)?
         }
         _ => {
             return Err(r.at(
@@ -90,14 +69,14 @@ pub(super) fn temperature_region(
             ))
         }
     };
-    let (lo, hi) = crate::geometry::shape_bounds(&shape, dim);
-    if (0..dim).any(|a| hi[a] <= domain.lo[a] || lo[a] >= domain.hi[a]) {
-        return Err(r.at(
-            Some(t.span()),
-            format!("temperature_region[{i}]"),
-            "lies entirely outside the domain",
-        ));
-    }
+    touches_domain(
+        r,
+        t.span(),
+        &format!("temperature_region[{i}]"),
+        &shape,
+        dim,
+        domain,
+    )?;
     Ok(TemperatureRegion {
         name,
         phase,

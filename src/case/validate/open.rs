@@ -2,10 +2,10 @@
 
 use toml::Spanned;
 
-use super::{plain_name, span, Context, Result};
+use super::{builtin_shape, plain_name, span, touches_domain, Context, Result, ShapeKeys};
 use crate::case::error::Reporter;
-use crate::case::file::{InletFile, OutletFile};
-use crate::case::{Domain, Inlet, Outlet, Patch, Phase, PhaseKind, Simulation};
+use crate::case::file::{InletFile, OutletFile, ShapeKind};
+use crate::case::{Domain, FluidParams, Inlet, Outlet, Patch, Phase, Shape, Simulation};
 use crate::kernel::Kernel;
 use crate::{limits, Num};
 
@@ -19,7 +19,7 @@ fn boundary_name(
     name: &Spanned<String>,
     key: String,
     phases: &[Phase],
-    taken: &[&str],
+    taken: &[String],
     vars: &str,
 ) -> Result<String> {
     let n = name.get_ref().clone();
@@ -28,7 +28,7 @@ fn boundary_name(
         Some("is not such a name")
     } else if phases.iter().any(|p| p.name == n) {
         Some("is a phase's name")
-    } else if taken.contains(&n.as_str()) {
+    } else if taken.contains(&n) {
         Some("is already used by a temperature region, inlet or outlet")
     } else {
         None
@@ -46,39 +46,65 @@ fn boundary_name(
     }
 }
 
+/// `v` made a unit vector (`None` for no direction). Scaled by its largest component first,
+/// so components near the ends of the range (1e308, 1e-300) keep their direction.
 fn unit(v: [f64; 3]) -> Option<[f64; 3]> {
-    let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-    (l.is_normal() && l.is_finite()).then(|| [v[0] / l, v[1] / l, v[2] / l])
+    let m = v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    if !(m.is_normal() && m.is_finite()) {
+        return None;
+    }
+    let w = v.map(|x| x / m);
+    let l = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
+    Some(w.map(|x| x / l))
 }
 
 fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
-/// What an open boundary is checked against: the case's phases, simulation and domain, and
-/// the names temperature regions and earlier boundaries have taken.
+/// What an open boundary is checked against: the case's phases, simulation and domain.
 pub(super) struct Known<'a> {
     pub phases: &'a [Phase],
     pub sim: &'a Simulation,
     pub domain: &'a Domain,
-    pub taken: &'a [&'a str],
     /// `limits.max_particles`: a patch whose buffer alone holds more is refused before any
     /// slot is laid.
     pub max_particles: u64,
 }
 
+/// The moving fluid an inlet or an outlet (`what` it does, at `here`) needs.
+fn moving_fluid<'a>(
+    r: &Reporter,
+    sim: &'a Simulation,
+    at: std::ops::Range<usize>,
+    here: &str,
+    what: &str,
+) -> Result<&'a FluidParams> {
+    sim.fluid.as_ref().ok_or_else(|| {
+        r.at(
+            Some(at),
+            here,
+            format!(
+                "{what} but simulation.fluid_dynamics is false: it needs a moving fluid (set \
+                 fluid_dynamics = true)"
+            ),
+        )
+    })
+}
+
+/// `taken`: the names temperature regions and earlier boundaries have.
 pub(super) fn inlet(
     r: &Reporter,
     ctx: &mut Context,
     i: usize,
     t: &Spanned<InletFile>,
     known: &Known,
+    taken: &[String],
 ) -> Result<Inlet> {
     let Known {
         phases,
         sim,
         domain,
-        taken,
         max_particles,
     } = *known;
     let key = |k: &str| format!("inlet[{i}].{k}");
@@ -86,14 +112,7 @@ pub(super) fn inlet(
     ctx.locate(here.clone(), t.span());
     let g = t.get_ref();
     let dim = sim.dimension;
-    let Some(fluid) = &sim.fluid else {
-        return Err(r.at(
-            Some(t.span()),
-            here,
-            "feeds a fluid but simulation.fluid_dynamics is false: an inlet needs a moving \
-             fluid (set fluid_dynamics = true)",
-        ));
-    };
+    let fluid = moving_fluid(r, sim, t.span(), &here, "an inlet feeds a fluid")?;
     let name = boundary_name(
         r,
         &g.name,
@@ -102,26 +121,12 @@ pub(super) fn inlet(
         taken,
         "I.mdot, I.T, I.mdot_delivered and I.H",
     )?;
-    let phase = phases
-        .iter()
-        .position(|p| p.name == *g.phase.get_ref())
-        .ok_or_else(|| {
-            r.at(
-                span(&g.phase),
-                key("phase"),
-                format!("names unknown phase {:?}", g.phase.get_ref()),
-            )
-        })?;
-    if phases[phase].kind != PhaseKind::Fluid {
-        return Err(r.at(
-            span(&g.phase),
-            key("phase"),
-            format!(
-                "{:?} is a wall: an inlet feeds a FLUID phase",
-                g.phase.get_ref()
-            ),
-        ));
-    }
+    let phase = r.fluid_phase(
+        &g.phase,
+        &key("phase"),
+        phases,
+        "an inlet feeds a FLUID phase",
+    )?;
     let center = r.vector(&g.center, &key("center"), dim)?;
     let normal = unit(r.vector(&g.normal, &key("normal"), dim)?).ok_or_else(|| {
         r.at(
@@ -377,27 +382,19 @@ pub(super) fn outlet(
     i: usize,
     t: &Spanned<OutletFile>,
     known: &Known,
+    taken: &[String],
 ) -> Result<Outlet> {
     let Known {
         phases,
         sim,
         domain,
-        taken,
         ..
     } = *known;
     let key = |k: &str| format!("outlet[{i}].{k}");
     let here = format!("outlet[{i}]");
     ctx.locate(here.clone(), t.span());
     let g = t.get_ref();
-    let dim = sim.dimension;
-    if sim.fluid.is_none() {
-        return Err(r.at(
-            Some(t.span()),
-            here,
-            "takes out fluid but simulation.fluid_dynamics is false: an outlet needs a moving \
-             fluid (set fluid_dynamics = true)",
-        ));
-    }
+    moving_fluid(r, sim, t.span(), &here, "an outlet takes out fluid")?;
     let name = boundary_name(
         r,
         &g.name,
@@ -406,21 +403,19 @@ pub(super) fn outlet(
         taken,
         "O.mdot, O.T and O.H",
     )?;
-    let lo = r.vector(&g.lo, &key("lo"), dim)?;
-    let hi = r.vector(&g.hi, &key("hi"), dim)?;
-    if let Some(a) = (0..dim).find(|&a| hi[a] <= lo[a]) {
-        return Err(r.at(
-            span(&g.hi),
-            key("hi"),
-            format!(
-                "component {a} ({}) is not above lo ({})",
-                Num(hi[a]),
-                Num(lo[a])
-            ),
-        ));
-    }
-    if (0..dim).any(|a| hi[a] <= domain.lo[a] || lo[a] >= domain.hi[a]) {
-        return Err(r.at(Some(t.span()), here, "lies entirely outside the domain"));
-    }
+    let keys = ShapeKeys {
+        lo: Some(&g.lo),
+        hi: Some(&g.hi),
+        center: None,
+        radius: None,
+        axis: None,
+        length: None,
+    };
+    let need = |k: &str| r.at(Some(t.span()), key(k), "missing");
+    let shape = builtin_shape(r, ShapeKind::Box, &keys, &key, &need, sim.dimension)?;
+    touches_domain(r, t.span(), &here, &shape, sim.dimension, domain)?;
+    let Shape::Box { lo, hi } = shape else {
+        unreachable!("a box from the box keys")
+    };
     Ok(Outlet { name, lo, hi })
 }

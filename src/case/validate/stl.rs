@@ -185,24 +185,7 @@ pub(super) fn surface_output(
     ctx.locate(key.clone(), o.span());
     let g = o.get_ref();
     let name_of = |p: &Spanned<String>| p.get_ref().clone();
-    let phase = phases
-        .iter()
-        .position(|p| p.name == *g.phase.get_ref())
-        .ok_or_else(|| {
-            r.at(
-                span(&g.phase),
-                format!("{key}.phase"),
-                format!(
-                    "names unknown phase {:?}; defined phases: {}",
-                    g.phase.get_ref(),
-                    phases
-                        .iter()
-                        .map(|q| q.name.as_str())
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                ),
-            )
-        })?;
+    let phase = r.phase(&g.phase, &format!("{key}.phase"), phases)?;
     if !phases[phase].kind.is_wall() {
         return Err(r.at(
             span(&g.phase),
