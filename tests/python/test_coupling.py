@@ -3,9 +3,12 @@
 within 0.5 K of the same model coupled at a 1 s step once past the start-up transient (five
 steps) and within 1.5 K during it, and every coupled budget closes to 1e-9.
 
-The start-up bar is looser than the issue's 0.5 K: both masters are first order in h at the
-interface (backward Euler, the L-stable choice: the trapezoidal mean rings on a light
-jacket), and in the first steps the jacket changes on a time scale of one step."""
+The start-up bar is looser than the issue's 0.5 K because the first step holds a transient
+far shorter than itself: the 330 K oil meets the 320 K housing, and the 4 J/K jacket rises
+5 K within 4 s and relaxes over the rest of the 20 s (the 1 s reference shows it; the test
+asserts it). A master that represents the jacket over a step by one temperature (backward
+Euler, the L-stable choice) lags it; one that ramps it linearly (second order, tried with
+20 sub-steps per step) overshoots by 2.6 K in that step and is within 0.04 K after it."""
 import pathlib
 import sys
 
@@ -40,6 +43,13 @@ def test_explicit_diverges_where_robin_and_implicit_hold(fmu_path, robin_fmu_pat
 
     fine = explicit(sph, mass, C=C, h=1.0, t_end=t_end)
     assert not fine.diverged
+    # Why start-up has its own bar: within the first step the reference jacket swings by
+    # more than 0.5 K away from where it ends the step.
+    first = [r[3] for r in fine.rows if r[0] <= h + 1e-9]
+    swing = max(abs(x - first[-1]) for x in first)
+    print(f"  reference jacket within the first step: {min(first):.2f} .. {max(first):.2f} K, "
+          f"{swing:.2f} K from its value at {h:.0f} s")
+    assert swing > 1.0
     imp = implicit(sph, mass, C=C, h=h, t_end=t_end)
     (gap, settled) = gaps(imp, fine, h)
     its = imp.iterations
