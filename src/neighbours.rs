@@ -412,12 +412,9 @@ impl CellList {
                 || (!self.periodic[a] && self.n[a] <= 2 * SUB + 1)
         }));
         let p = parts.position(i);
-        let c = self.sorted_cell(i);
-        let [ax, ay, az] =
-            std::array::from_fn(|a| around(c[a], self.n[a], self.periodic[a], self.length[a]));
         // Moving particles may have crossed a periodic boundary since the sort, which the
         // per-cell image shifts do not know: they take the minimum image per pair.
-        let per_pair = !self.shifts_exact || (self.track && self.periodic.iter().any(|&p| p));
+        let per_pair = !self.runs_exact();
         let mut js = [0u32; BATCH];
         let mut ds = [[0.0f64; 3]; BATCH];
         let mut r2s = [0.0f64; BATCH];
@@ -428,12 +425,60 @@ impl CellList {
             }
         };
         let (xs, ys, zs) = (&parts.x[..], &parts.y[..], &parts.z[..]);
+        self.visit_runs(i, |range, [sx, sy, sz]| {
+            // p - (q + shift), the shift taking q to its image next to p.
+            let (px, py, pz) = (p[0] - sx, p[1] - sy, p[2] - sz);
+            for j in range {
+                let d = if per_pair {
+                    self.displacement(p, [xs[j], ys[j], zs[j]])
+                } else {
+                    [px - xs[j], py - ys[j], pz - zs[j]]
+                };
+                let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                js[len] = j as u32;
+                ds[len] = d;
+                r2s[len] = r2;
+                len += usize::from((r2 < r2max) & (j != i));
+                if len == BATCH {
+                    flush(len, &js, &ds, &r2s);
+                    len = 0;
+                }
+            }
+        });
+        flush(len, &js, &ds, &r2s);
+    }
+
+    /// Whether [`Self::for_each_run`] may be used: each candidate's displacement is then
+    /// `p_i - (p_j + shift)` with the run's shift (false where pairs need the minimum image
+    /// one by one: moving particles on a periodic axis, or too few cells across one).
+    #[inline]
+    pub fn runs_exact(&self) -> bool {
+        self.shifts_exact && !(self.track && self.periodic.iter().any(|&p| p))
+    }
+
+    /// Calls `f(range, shift)` for every run of contiguous candidates around particle `i`
+    /// (particle `i` itself included), in the order [`Self::for_each_neighbour`] visits them:
+    /// `p_i - (p_j + shift)` is the displacement of candidate `j`, and the caller tests the
+    /// radius itself, which lets a pair term run over a whole run without branches.
+    /// Requires [`Self::runs_exact`].
+    #[inline]
+    pub fn for_each_run(&self, i: usize, f: impl FnMut(std::ops::Range<usize>, [f64; 3])) {
+        debug_assert!(self.runs_exact());
+        self.visit_runs(i, f)
+    }
+
+    /// Calls `f(range, shift)` for every non-empty run of contiguous particles in the cells
+    /// around particle `i`'s sorted cell: consecutive cells along x with one image shift
+    /// (cells are numbered along x first), rows in y, then planes in z.
+    #[inline]
+    fn visit_runs(&self, i: usize, mut f: impl FnMut(std::ops::Range<usize>, [f64; 3])) {
+        let c = self.sorted_cell(i);
+        let [ax, ay, az] =
+            std::array::from_fn(|a| around(c[a], self.n[a], self.periodic[a], self.length[a]));
         for &(cz, sz) in &az.0[..az.1] {
             for &(cy, sy) in &ay.0[..ay.1] {
                 let mut k = 0;
                 while k < ax.1 {
-                    // A run of consecutive cells with one image shift holds contiguous
-                    // particles (cells are numbered along x first).
                     let (first, sx) = ax.0[k];
                     let mut last = first;
                     k += 1;
@@ -443,28 +488,17 @@ impl CellList {
                     }
                     let range =
                         self.particles_in_run(self.key([first, cy, cz]), self.key([last, cy, cz]));
-                    // p - (q + shift), the shift taking q to its image next to p.
-                    let (px, py, pz) = (p[0] - sx, p[1] - sy, p[2] - sz);
-                    for j in range {
-                        let d = if per_pair {
-                            self.displacement(p, [xs[j], ys[j], zs[j]])
-                        } else {
-                            [px - xs[j], py - ys[j], pz - zs[j]]
-                        };
-                        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                        js[len] = j as u32;
-                        ds[len] = d;
-                        r2s[len] = r2;
-                        len += usize::from((r2 < r2max) & (j != i));
-                        if len == BATCH {
-                            flush(len, &js, &ds, &r2s);
-                            len = 0;
-                        }
+                    if !range.is_empty() {
+                        f(range, [sx, sy, sz]);
                     }
                 }
             }
         }
-        flush(len, &js, &ds, &r2s);
+    }
+
+    /// The interaction radius the cells were built for.
+    pub fn radius(&self) -> f64 {
+        self.radius
     }
 
     /// Particles of the cells with indices `first..=last` (consecutive along x), after a

@@ -72,6 +72,9 @@ impl WallMotion {
 pub struct FluidRates {
     pub accel: Vec<[f64; 3]>,
     pub drho: Vec<f64>,
+    /// Per particle, the volume its density diffuses with: `m / rho` for fluid, 0 for walls
+    /// (scratch of the continuity pass, which reads it for every candidate).
+    diffusion_volume: Vec<f64>,
 }
 
 impl FluidRates {
@@ -123,6 +126,137 @@ fn hydrostatic_ratio(x: f64) -> f64 {
         x * (1.0 / 7.0 + x * (-3.0 / 49.0 + x * (13.0 / 343.0 + x * (-65.0 / 2401.0))))
     } else {
         (1.0 + x).max(1e-6).powf(1.0 / GAMMA) - 1.0
+    }
+}
+
+/// `|x|` below which [`hydrostatic_series`] is exact to 1e-13 (relative).
+const SERIES_LIMIT: f64 = 1e-2;
+
+/// `(1 + x)^(1/7) - 1` by its binomial series to the sixth power, for `|x| < SERIES_LIMIT`
+/// (the next term is below 1e-13 of the first there), without a branch.
+#[inline]
+fn hydrostatic_series(x: f64) -> f64 {
+    x * (1.0 / 7.0
+        + x * (-3.0 / 49.0
+            + x * (13.0 / 343.0
+                + x * (-65.0 / 2401.0 + x * (351.0 / 16807.0 + x * (-1989.0 / 117649.0))))))
+}
+
+/// Pair sums kept per lane by the run-based passes.
+const LANES: usize = 8;
+
+/// The lanes' sums added pairwise in a fixed order.
+#[inline]
+fn lane_sum(acc: &[f64; LANES]) -> f64 {
+    ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]))
+}
+
+/// The particle fields the run-based continuity pass reads for every candidate.
+struct RunFields<'a> {
+    x: &'a [f64],
+    y: &'a [f64],
+    z: &'a [f64],
+    vx: &'a [f64],
+    vy: &'a [f64],
+    vz: &'a [f64],
+    rho: &'a [f64],
+    volume: &'a [f64],
+    dvol: &'a [f64],
+}
+
+/// One candidate's continuity term: `rho_i V_j (v_i - v_j) . grad W`, minus the density
+/// diffusion `dh V_j psi_ji . grad W` of fluid neighbours (see `Fluid::continuity`); zero
+/// outside the radius and for the particle itself. `c`: rho_i, v_i (3), rho_0, rho_0 / B,
+/// 2 dh, gravity (3).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn continuity_term<K: Kernel + ?Sized>(
+    k: &K,
+    c: [f64; 10],
+    d: [f64; 3],
+    v: [f64; 3],
+    vol: f64,
+    dv: f64,
+    rho_j: f64,
+    r2max: f64,
+) -> f64 {
+    let [rho_i, vxi, vyi, vzi, rho0, rob, dh2, gx, gy, gz] = c;
+    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+    let g = k.dw_dr_over_r(r2.sqrt());
+    let vr = (vxi - v[0]) * d[0] + (vyi - v[1]) * d[1] + (vzi - v[2]) * d[2];
+    let hydro = rho0 * hydrostatic_series(-rob * (gx * d[0] + gy * d[1] + gz * d[2]));
+    let t = g * (rho_i * vol * vr - dh2 * dv * ((rho_j - rho_i) - hydro));
+    if r2 < r2max && r2 > 0.0 {
+        t
+    } else {
+        0.0
+    }
+}
+
+/// Density rate of fluid particle `i` over the runs of its candidates.
+fn continuity_of<K: Kernel + ?Sized>(
+    cells: &CellList,
+    kernel: &K,
+    f: &RunFields,
+    i: usize,
+    p: [f64; 3],
+    c: [f64; 10],
+    r2max: f64,
+) -> f64 {
+    let mut acc = [0.0f64; LANES];
+    cells.for_each_run(i, |range, sh| {
+        let q = [p[0] - sh[0], p[1] - sh[1], p[2] - sh[2]];
+        continuity_run(kernel, f, range, q, c, r2max, &mut acc);
+    });
+    lane_sum(&acc)
+}
+
+/// Adds the continuity terms of the candidates `range` (displacements from `q`) to the lane
+/// sums, [`LANES`] at a time. Compiled for the vector units the processor has (chosen once
+/// at run time); every version adds the same terms in the same order (no fused
+/// multiply-adds), so all give the same bits.
+#[multiversion::multiversion(targets("x86_64+avx512f", "x86_64+avx2"))]
+fn continuity_run<K: Kernel + ?Sized>(
+    kernel: &K,
+    f: &RunFields,
+    range: std::ops::Range<usize>,
+    q: [f64; 3],
+    c: [f64; 10],
+    r2max: f64,
+    acc: &mut [f64; LANES],
+) {
+    let [qx, qy, qz] = q;
+    let mut j = range.start;
+    while j + LANES <= range.end {
+        let lanes = |s: &[f64]| -> [f64; LANES] { s[j..j + LANES].try_into().unwrap() };
+        let (xj, yj, zj) = (lanes(f.x), lanes(f.y), lanes(f.z));
+        let (vxj, vyj, vzj) = (lanes(f.vx), lanes(f.vy), lanes(f.vz));
+        let (volj, dvj, rj) = (lanes(f.volume), lanes(f.dvol), lanes(f.rho));
+        for l in 0..LANES {
+            acc[l] += continuity_term(
+                kernel,
+                c,
+                [qx - xj[l], qy - yj[l], qz - zj[l]],
+                [vxj[l], vyj[l], vzj[l]],
+                volj[l],
+                dvj[l],
+                rj[l],
+                r2max,
+            );
+        }
+        j += LANES;
+    }
+    for (a, j) in acc.iter_mut().zip(j..range.end) {
+        *a += continuity_term(
+            kernel,
+            c,
+            [qx - f.x[j], qy - f.y[j], qz - f.z[j]],
+            [f.vx[j], f.vy[j], f.vz[j]],
+            f.volume[j],
+            f.dvol[j],
+            f.rho[j],
+            r2max,
+        );
     }
 }
 
@@ -428,8 +562,35 @@ impl Fluid {
             .enumerate()
             .for_each(|(i, v)| *v = parts.volume(i));
         let volume = &volume[..];
+        if cells.runs_exact() && self.series_covers_support(cells.radius()) {
+            let mut dvol = std::mem::take(&mut out.diffusion_volume);
+            dvol.resize(parts.len(), 0.0);
+            dvol.par_iter_mut().enumerate().for_each(|(i, v)| {
+                *v = if self.is_fluid(parts.phase[i]) {
+                    volume[i]
+                } else {
+                    0.0
+                };
+            });
+            self.continuity_runs(parts, cells, kernel, volume, &dvol, &mut out.drho);
+            out.diffusion_volume = dvol;
+            return;
+        }
+        self.continuity_pairs(parts, cells, kernel, volume, &mut out.drho);
+    }
+
+    /// [`Self::continuity`] pair by pair, for cells whose pairs need the minimum image one
+    /// by one (and hydrostatic steps beyond the series).
+    fn continuity_pairs(
+        &self,
+        parts: &Particles,
+        cells: &CellList,
+        kernel: &(impl Kernel + ?Sized),
+        volume: &[f64],
+        drho: &mut [f64],
+    ) {
         let dh = self.delta * self.h * self.c0;
-        out.drho.par_iter_mut().enumerate().for_each(|(i, drho)| {
+        drho.par_iter_mut().enumerate().for_each(|(i, drho)| {
             let pi_phase = parts.phase[i] as usize;
             if !self.is_fluid[pi_phase] {
                 *drho = 0.0;
@@ -456,6 +617,70 @@ impl Fluid {
                 }
             });
             *drho = d;
+        });
+    }
+
+    /// Whether the hydrostatic series is exact (1e-13) for every pair within `radius`: the
+    /// largest `|rho_0 g . r / B|` over the fluid phases is below [`SERIES_LIMIT`].
+    fn series_covers_support(&self, radius: f64) -> bool {
+        let g = dot(self.gravity, self.gravity).sqrt();
+        (0..self.rho0.len())
+            .filter(|&p| self.is_fluid[p])
+            .all(|p| self.rho0[p] / self.b[p] * g * radius < SERIES_LIMIT)
+    }
+
+    /// [`Self::continuity`] over runs of contiguous candidates: the pair term is computed for
+    /// every candidate of a run, [`LANES`] at a time, and selected by the radius test, so the
+    /// loop has no branches and the compiler can vectorise it. Each lane keeps its own sum and
+    /// the lanes are added in one fixed order, so the result does not depend on the
+    /// instruction set, the thread count or the pass.
+    fn continuity_runs(
+        &self,
+        parts: &Particles,
+        cells: &CellList,
+        kernel: &(impl Kernel + ?Sized),
+        volume: &[f64],
+        dvol: &[f64],
+        drho: &mut [f64],
+    ) {
+        let dh2 = 2.0 * self.delta * self.h * self.c0;
+        let r2max = cells.radius() * cells.radius();
+        let fields = RunFields {
+            x: &parts.x,
+            y: &parts.y,
+            z: &parts.z,
+            vx: &parts.vx,
+            vy: &parts.vy,
+            vz: &parts.vz,
+            rho: &parts.rho,
+            volume,
+            dvol,
+        };
+        let (vxs, vys, vzs, rhos) = (fields.vx, fields.vy, fields.vz, fields.rho);
+        let gr = self.gravity;
+        drho.par_iter_mut().enumerate().for_each(|(i, drho)| {
+            let phase = parts.phase[i] as usize;
+            if !self.is_fluid[phase] {
+                *drho = 0.0;
+                return;
+            }
+            let rho_i = rhos[i];
+            let (vxi, vyi, vzi) = (vxs[i], vys[i], vzs[i]);
+            let rho0 = self.rho0[phase];
+            let rho0_over_b = rho0 / self.b[phase];
+            let c = [
+                rho_i,
+                vxi,
+                vyi,
+                vzi,
+                rho0,
+                rho0_over_b,
+                dh2,
+                gr[0],
+                gr[1],
+                gr[2],
+            ];
+            *drho = continuity_of(cells, kernel, &fields, i, parts.position(i), c, r2max);
         });
     }
 
@@ -565,6 +790,52 @@ mod tests {
     use crate::case::Case;
 
     #[test]
+    fn continuity_over_runs_matches_the_pair_by_pair_sum() {
+        // A 3D column of fluid beside a wall, stirred and compressed unevenly, with gravity:
+        // the vectorised run pass and the pair loop agree to round-off.
+        let src = "[simulation]\ndimension = 3\ndx = 0.01\nend_time = 1.0\nfluid_dynamics = true\n\
+                   sound_speed = 20.0\ngravity = [0.0, -3.0, -9.81]\ndensity_diffusion = 0.1\n\
+                   kernel = \"cubic_spline\"\nh_factor = 1.7320508075688772\n\
+                   [domain]\nlo = [-0.03, -0.03, -0.03]\nhi = [0.1, 0.1, 0.1]\n\
+                   [[phase]]\nname = \"water\"\ntype = \"FLUID\"\nrho_0 = 1000.0\ntemp_0 = 300.0\nheat_cap = 4180.0\nheat_cond = 0.6\n\
+                   [[phase]]\nname = \"tank\"\ntype = \"WALL\"\nrho_0 = 7850.0\ntemp_0 = 300.0\nheat_cap = 470.0\nheat_cond = 45.0\n\
+                   [[region]]\nphase = \"water\"\nshape = \"box\"\nlo = [0.0, 0.0, 0.0]\nhi = [0.08, 0.08, 0.06]\n\
+                   [[region]]\nphase = \"tank\"\nshape = \"box\"\nlo = [-0.03, -0.03, -0.03]\nhi = [0.1, 0.1, 0.0]\n";
+        let case = Case::from_toml(src, "case.toml", Path::new(".")).unwrap();
+        let fluid = Fluid::new(&case).unwrap();
+        let mut parts = crate::geometry::generate(&case).unwrap();
+        for i in 0..parts.len() {
+            let s = (i as f64 * 0.618).fract();
+            if fluid.is_fluid(parts.phase[i]) {
+                parts.vx[i] = s - 0.5;
+                parts.vy[i] = 0.3 * (i as f64 * 0.37).sin();
+                parts.vz[i] = -0.2 * s;
+                parts.rho[i] *= 1.0 + 0.01 * (i as f64 * 0.11).cos();
+            }
+        }
+        let kernel = crate::kernel::make(case.simulation.kernel, case.simulation.h(), 3);
+        let mut cells = CellList::new(&case.domain, 3, kernel.support());
+        cells.sort(&mut parts);
+        assert!(cells.runs_exact() && fluid.series_covers_support(cells.radius()));
+        let mut volume = Vec::new();
+        let mut rates = FluidRates::default();
+        fluid.continuity(&parts, &cells, &kernel, &mut volume, &mut rates);
+        let mut pairs = vec![0.0; parts.len()];
+        fluid.continuity_pairs(&parts, &cells, &kernel, &volume, &mut pairs);
+        let scale = pairs.iter().fold(0.0f64, |m, d| m.max(d.abs()));
+        let worst = rates
+            .drho
+            .iter()
+            .zip(&pairs)
+            .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        println!(
+            "largest |drho| {scale:.3e}, runs against pairs {:.1e} of it",
+            worst / scale
+        );
+        assert!(scale > 1.0 && worst <= 1e-12 * scale);
+    }
+
+    #[test]
     fn without_tension_the_density_step_floors_at_rho_0_and_a_kick_moves_velocities_only() {
         let case = |tension: bool| {
             let src = format!(
@@ -586,6 +857,7 @@ mod tests {
                 drho: (0..n)
                     .map(|i| if i % 2 == 0 { -100.0 } else { 100.0 })
                     .collect(),
+                ..Default::default()
             };
             fluid.kick(&mut parts, &rates, 0.5);
             assert!(
