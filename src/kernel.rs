@@ -13,6 +13,13 @@ pub trait Kernel: Send + Sync {
     fn dw_dr(&self, r: f64) -> f64;
     /// (dW/dr) / r, the factor that turns `r_ij` into `grad_i W_ij`; finite at r = 0.
     fn dw_dr_over_r(&self, r: f64) -> f64;
+    /// (dW/dr) / r as `(numerator, denominator)`, for a pair term that divides anyway and
+    /// can share one division (the vectorised passes, where a division is the dearest
+    /// operation). The denominator is positive for r > 0; at r = 0 it may be zero.
+    #[inline]
+    fn dw_dr_over_r_parts(&self, r: f64) -> (f64, f64) {
+        (self.dw_dr_over_r(r), 1.0)
+    }
 }
 
 /// Wendland C2: `W = sigma (1 - q/2)^4 (2q + 1)`, `q = r/h`, support `2h`.
@@ -145,6 +152,19 @@ impl Kernel for CubicSpline {
             0.0
         }
     }
+
+    #[inline]
+    fn dw_dr_over_r_parts(&self, r: f64) -> (f64, f64) {
+        // The outer form's division by q moved to the denominator (the inner one times q).
+        let q = r * self.inv_h;
+        let t = 2.0 - q;
+        let n = if q < 1.0 {
+            (-3.0 + 2.25 * q) * q
+        } else {
+            -0.75 * t * t
+        };
+        (if q < 2.0 { self.grad * n } else { 0.0 }, q)
+    }
 }
 
 /// One of the kernels, chosen per case. An enum rather than a trait object: the pair loops
@@ -197,6 +217,11 @@ impl Kernel for AnyKernel {
     #[inline]
     fn dw_dr_over_r(&self, r: f64) -> f64 {
         dispatch!(self, k => k.dw_dr_over_r(r))
+    }
+
+    #[inline]
+    fn dw_dr_over_r_parts(&self, r: f64) -> (f64, f64) {
+        dispatch!(self, k => k.dw_dr_over_r_parts(r))
     }
 }
 

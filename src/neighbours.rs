@@ -102,6 +102,53 @@ fn around(c: usize, n: usize, periodic: bool, length: f64) -> ([(usize, f64); 2 
     (cs, len)
 }
 
+/// Runs of contiguous candidates around one particle: [`CellList::runs`].
+pub struct Runs<'a> {
+    cells: &'a CellList,
+    axes: [([(usize, f64); 2 * SUB + 1], usize); 3],
+    /// Position in the walk: plane `z`, row `y`, next cell `x` along the row.
+    z: usize,
+    y: usize,
+    x: usize,
+}
+
+impl Iterator for Runs<'_> {
+    type Item = (std::ops::Range<usize>, [f64; 3]);
+
+    #[inline(always)]
+    fn next(&mut self) -> Option<Self::Item> {
+        let [ax, ay, az] = &self.axes;
+        loop {
+            if self.z == az.1 {
+                return None;
+            }
+            if self.y == ay.1 {
+                self.y = 0;
+                self.z += 1;
+                continue;
+            }
+            if self.x == ax.1 {
+                self.x = 0;
+                self.y += 1;
+                continue;
+            }
+            let ((cy, sy), (cz, sz)) = (ay.0[self.y], az.0[self.z]);
+            let (first, sx) = ax.0[self.x];
+            let mut last = first;
+            self.x += 1;
+            while self.x < ax.1 && ax.0[self.x].0 == last + 1 && ax.0[self.x].1 == sx {
+                last += 1;
+                self.x += 1;
+            }
+            let c = self.cells;
+            let range = c.particles_in_run(c.key([first, cy, cz]), c.key([last, cy, cz]));
+            if !range.is_empty() {
+                return Some((range, [sx, sy, sz]));
+            }
+        }
+    }
+}
+
 impl CellList {
     /// A grid for interaction radius `radius` over `domain`.
     pub fn new(domain: &Domain, dim: usize, radius: f64) -> Self {
@@ -493,6 +540,24 @@ impl CellList {
                     }
                 }
             }
+        }
+    }
+
+    /// The runs of [`Self::for_each_run`] as an iterator (one `next` inlined where it is
+    /// called, so a caller compiled for wider vector units keeps its loop in them).
+    /// Requires [`Self::runs_exact`].
+    #[inline(always)]
+    pub fn runs(&self, i: usize) -> Runs<'_> {
+        debug_assert!(self.runs_exact());
+        let c = self.sorted_cell(i);
+        Runs {
+            cells: self,
+            axes: std::array::from_fn(|a| {
+                around(c[a], self.n[a], self.periodic[a], self.length[a])
+            }),
+            y: 0,
+            z: 0,
+            x: 0,
         }
     }
 

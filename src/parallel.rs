@@ -6,6 +6,17 @@ use rayon::prelude::*;
 /// Particles per parallel task: below one chunk a pass stays on the calling thread.
 pub const CHUNK: usize = 4096;
 
+/// Pair sums kept per lane by the passes that run over whole runs of neighbour candidates
+/// (`CellList::runs`): eight lanes fill an AVX-512 register of f64, two of AVX2.
+pub const LANES: usize = 8;
+
+/// The lanes' sums added pairwise in one fixed order, so a pass gives the same bits whatever
+/// vector width it was compiled for.
+#[inline(always)]
+pub fn lane_sum(acc: &[f64; LANES]) -> f64 {
+    ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]))
+}
+
 /// `reduce` over `map(i)` for `i in 0..n`; parallel in chunks of [`CHUNK`] when `n` is larger.
 pub fn map_reduce<T, M, R>(n: usize, identity: T, map: M, reduce: R) -> T
 where

@@ -21,7 +21,7 @@ use rayon::prelude::*;
 
 use crate::kernel::Kernel;
 use crate::neighbours::CellList;
-use crate::parallel::CHUNK;
+use crate::parallel::{lane_sum, CHUNK, LANES};
 use crate::particles::Particles;
 
 /// Pair coefficients of the energy equation, row by particle.
@@ -334,6 +334,118 @@ impl Conduction {
     }
 }
 
+/// The pair sums' constants of the run-based flows: `eta^2`, the lattice correction and the
+/// squared radius.
+struct FlowConstants {
+    eta2: f64,
+    scale: f64,
+    r2max: f64,
+}
+
+/// The particle whose flows are summed.
+struct FlowParticle {
+    p: [f64; 3],
+    temp: f64,
+    phase: u16,
+    heat_cond: f64,
+    mass: f64,
+    rho: f64,
+}
+
+/// `(in own phase, from other phases)`: one candidate's `a_ij (T_j - T_i)`, zero outside the
+/// radius and for `i` itself. `a_ij` is [`pair_coefficient`]'s with its four divisions (the
+/// kernel's, the `eta` regularisation's, masses over densities and the harmonic mean of the
+/// conductivities) as one, `4 m_i m_j k_i k_j (-r^2 dW/dr / r) c / (rho_i rho_j (k_i + k_j)
+/// (r^2 + eta^2))`: the same to round-off, and still symmetric in i and j bit for bit (every
+/// factor is).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn flow_term<K: Kernel + ?Sized>(
+    kernel: &K,
+    k: &FlowConstants,
+    me: &FlowParticle,
+    d: [f64; 3],
+    temp: f64,
+    phase: u16,
+    heat_cond: f64,
+    mass: f64,
+    rho: f64,
+) -> (f64, f64) {
+    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+    let (gn, gd) = kernel.dw_dr_over_r_parts(r2.sqrt());
+    let num = 4.0 * (me.mass * mass) * (me.heat_cond * heat_cond) * (-(r2 * gn)) * k.scale;
+    let den = (me.rho * rho) * (me.heat_cond + heat_cond) * (gd * (r2 + k.eta2));
+    let q = num / den * (temp - me.temp);
+    let q = if r2 < k.r2max && r2 > 0.0 { q } else { 0.0 };
+    if phase == me.phase {
+        (q, 0.0)
+    } else {
+        (0.0, q)
+    }
+}
+
+/// [`MovingConduction::flows`] over the runs of `i`'s candidates, [`LANES`] at a time, each
+/// lane with its own sums added in a fixed order; compiled per instruction set (chosen at run
+/// time), every version with the same bits (no fused multiply-adds).
+#[multiversion::multiversion(targets("x86_64+avx512f", "x86_64+avx2"))]
+fn flows_of<K: Kernel + ?Sized>(
+    cells: &CellList,
+    kernel: &K,
+    p: &Particles,
+    k: &FlowConstants,
+    i: usize,
+    me: &FlowParticle,
+) -> (f64, f64) {
+    let (mut own, mut cross) = ([0.0f64; LANES], [0.0f64; LANES]);
+    for (range, sh) in cells.runs(i) {
+        let q = [me.p[0] - sh[0], me.p[1] - sh[1], me.p[2] - sh[2]];
+        let mut j = range.start;
+        while j + LANES <= range.end {
+            let lanes = |s: &[f64]| -> [f64; LANES] { s[j..j + LANES].try_into().unwrap() };
+            let (xj, yj, zj) = (lanes(&p.x), lanes(&p.y), lanes(&p.z));
+            let (tj, kj, mj, rj) = (
+                lanes(&p.temp),
+                lanes(&p.heat_cond),
+                lanes(&p.mass),
+                lanes(&p.rho),
+            );
+            let phj: [u16; LANES] = p.phase[j..j + LANES].try_into().unwrap();
+            for l in 0..LANES {
+                let (o, c) = flow_term(
+                    kernel,
+                    k,
+                    me,
+                    [q[0] - xj[l], q[1] - yj[l], q[2] - zj[l]],
+                    tj[l],
+                    phj[l],
+                    kj[l],
+                    mj[l],
+                    rj[l],
+                );
+                own[l] += o;
+                cross[l] += c;
+            }
+            j += LANES;
+        }
+        for (l, j) in (j..range.end).enumerate() {
+            let (o, c) = flow_term(
+                kernel,
+                k,
+                me,
+                [q[0] - p.x[j], q[1] - p.y[j], q[2] - p.z[j]],
+                p.temp[j],
+                p.phase[j],
+                p.heat_cond[j],
+                p.mass[j],
+                p.rho[j],
+            );
+            own[l] += o;
+            cross[l] += c;
+        }
+    }
+    (lane_sum(&own), lane_sum(&cross))
+}
+
 /// The energy equation for particles that move: the pairs change with every step, so a stored
 /// coefficient list would be written once and read once. The coefficients are computed from
 /// the neighbour search as the sweep goes instead (same `a_ij`, symmetric bit for bit), which
@@ -357,6 +469,22 @@ impl<K: Kernel + ?Sized> MovingConduction<'_, K> {
         if !evolve && !self.cells.meets_other_phases(i) {
             // A fixed particle with only its own phase around: nothing flows in or out.
             return (own, cross);
+        }
+        if self.cells.runs_exact() {
+            let me = FlowParticle {
+                p: p.position(i),
+                temp: ti,
+                phase,
+                heat_cond: p.heat_cond[i],
+                mass: p.mass[i],
+                rho: p.rho[i],
+            };
+            let k = FlowConstants {
+                eta2: self.eta2,
+                scale: self.scale,
+                r2max: self.cells.radius() * self.cells.radius(),
+            };
+            return flows_of(self.cells, self.kernel, p, &k, i, &me);
         }
         self.cells.for_each_neighbour(p, i, |j, _, r2| {
             let same = p.phase[j] == phase;

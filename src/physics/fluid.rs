@@ -12,6 +12,7 @@ use rayon::prelude::*;
 use crate::case::{Case, PhaseKind, Viscosity};
 use crate::kernel::Kernel;
 use crate::neighbours::CellList;
+use crate::parallel::{lane_sum, LANES};
 use crate::particles::Particles;
 
 const GAMMA: f64 = 7.0;
@@ -36,6 +37,8 @@ pub struct WallState {
     /// temperature [Pa s]: read for every pair, so computed once per evaluation.
     pub volume: Vec<f64>,
     pub viscosity: Vec<f64>,
+    /// Whether each particle is fluid (the force pass selects a wall's viscosity by it).
+    pub fluid: Vec<bool>,
     /// The fluid's EOS pressures, which the wall extrapolation reads (scratch).
     fluid_pressure: Vec<f64>,
 }
@@ -142,15 +145,6 @@ fn hydrostatic_series(x: f64) -> f64 {
                 + x * (-65.0 / 2401.0 + x * (351.0 / 16807.0 + x * (-1989.0 / 117649.0))))))
 }
 
-/// Pair sums kept per lane by the run-based passes.
-const LANES: usize = 8;
-
-/// The lanes' sums added pairwise in a fixed order.
-#[inline]
-fn lane_sum(acc: &[f64; LANES]) -> f64 {
-    ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]))
-}
-
 /// The particle fields the run-based continuity pass reads for every candidate.
 struct RunFields<'a> {
     x: &'a [f64],
@@ -193,7 +187,10 @@ fn continuity_term<K: Kernel + ?Sized>(
     }
 }
 
-/// Density rate of fluid particle `i` over the runs of its candidates.
+/// Density rate of fluid particle `i` over the runs of its candidates. Compiled for the
+/// vector units the processor has (chosen once at run time); every version adds the same
+/// terms in the same order (no fused multiply-adds), so all give the same bits.
+#[multiversion::multiversion(targets("x86_64+avx512f", "x86_64+avx2"))]
 fn continuity_of<K: Kernel + ?Sized>(
     cells: &CellList,
     kernel: &K,
@@ -204,18 +201,16 @@ fn continuity_of<K: Kernel + ?Sized>(
     r2max: f64,
 ) -> f64 {
     let mut acc = [0.0f64; LANES];
-    cells.for_each_run(i, |range, sh| {
+    for (range, sh) in cells.runs(i) {
         let q = [p[0] - sh[0], p[1] - sh[1], p[2] - sh[2]];
         continuity_run(kernel, f, range, q, c, r2max, &mut acc);
-    });
+    }
     lane_sum(&acc)
 }
 
 /// Adds the continuity terms of the candidates `range` (displacements from `q`) to the lane
-/// sums, [`LANES`] at a time. Compiled for the vector units the processor has (chosen once
-/// at run time); every version adds the same terms in the same order (no fused
-/// multiply-adds), so all give the same bits.
-#[multiversion::multiversion(targets("x86_64+avx512f", "x86_64+avx2"))]
+/// sums, [`LANES`] at a time.
+#[inline(always)]
 fn continuity_run<K: Kernel + ?Sized>(
     kernel: &K,
     f: &RunFields,
@@ -258,6 +253,147 @@ fn continuity_run<K: Kernel + ?Sized>(
             r2max,
         );
     }
+}
+
+/// What the run-based force pass reads of every candidate.
+struct ForceFields<'a> {
+    x: &'a [f64],
+    y: &'a [f64],
+    z: &'a [f64],
+    volume: &'a [f64],
+    pressure: &'a [f64],
+    viscosity: &'a [f64],
+    fluid: &'a [bool],
+    velocity: &'a [[f64; 3]],
+    density: &'a [f64],
+}
+
+/// The force pass's constants: artificial viscosity `alpha h c0`, `eta^2`, the lattice
+/// correction of the viscous term, and the squared radius.
+struct ForceConstants {
+    av: f64,
+    eta2: f64,
+    laplacian_scale: f64,
+    r2max: f64,
+}
+
+/// The fluid particle whose acceleration is summed.
+struct ForceParticle {
+    p: [f64; 3],
+    v: [f64; 3],
+    rho: f64,
+    pressure: f64,
+    mu: f64,
+}
+
+/// One candidate's acceleration terms on `i` (see `Fluid::rates_pairs`): symmetric pressure
+/// gradient, Morris viscosity (a wall takes the fluid's viscosity), Monaghan's artificial
+/// viscosity on approaching pairs; zero outside the radius and for `i` itself.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn force_term<K: Kernel + ?Sized>(
+    kernel: &K,
+    k: &ForceConstants,
+    me: &ForceParticle,
+    d: [f64; 3],
+    vol: f64,
+    p_j: f64,
+    mu_j: f64,
+    fluid_j: bool,
+    v_j: [f64; 3],
+    rho_j: f64,
+) -> [f64; 3] {
+    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+    let g = kernel.dw_dr_over_r(r2.sqrt());
+    let inv_rho_i = 1.0 / me.rho;
+    let pterm = -vol * (me.pressure + p_j) * inv_rho_i;
+    let mu_j = if fluid_j { mu_j } else { me.mu };
+    let vij = [me.v[0] - v_j[0], me.v[1] - v_j[1], me.v[2] - v_j[2]];
+    let inv_r2e = 1.0 / (r2 + k.eta2);
+    let visc = k.laplacian_scale * vol * (me.mu + mu_j) * g * r2 * inv_rho_i * inv_r2e;
+    let vr = vij[0] * d[0] + vij[1] * d[1] + vij[2] * d[2];
+    let rho_mean = 0.5 * (me.rho + rho_j);
+    let art = vol * rho_j * k.av * vr.min(0.0) * inv_r2e / rho_mean;
+    let s = (pterm + art) * g;
+    let keep = r2 < k.r2max && r2 > 0.0;
+    let t = [
+        s * d[0] + visc * vij[0],
+        s * d[1] + visc * vij[1],
+        s * d[2] + visc * vij[2],
+    ];
+    if keep {
+        t
+    } else {
+        [0.0; 3]
+    }
+}
+
+/// Acceleration of fluid particle `i` from its neighbours (gravity apart), over the runs of
+/// its candidates, [`LANES`] at a time; compiled per instruction set like `continuity_of`,
+/// with the same bits from every version.
+#[multiversion::multiversion(targets("x86_64+avx512f", "x86_64+avx2"))]
+fn rates_of<K: Kernel + ?Sized>(
+    cells: &CellList,
+    kernel: &K,
+    f: &ForceFields,
+    k: &ForceConstants,
+    i: usize,
+    me: &ForceParticle,
+) -> [f64; 3] {
+    let mut acc = [[0.0f64; LANES]; 3];
+    for (range, sh) in cells.runs(i) {
+        let q = [me.p[0] - sh[0], me.p[1] - sh[1], me.p[2] - sh[2]];
+        let mut j = range.start;
+        let mut add = |l: usize, t: [f64; 3]| {
+            for a in 0..3 {
+                acc[a][l] += t[a];
+            }
+        };
+        while j + LANES <= range.end {
+            let lanes = |s: &[f64]| -> [f64; LANES] { s[j..j + LANES].try_into().unwrap() };
+            let (xj, yj, zj) = (lanes(f.x), lanes(f.y), lanes(f.z));
+            let (volj, pj, muj, rhoj) = (
+                lanes(f.volume),
+                lanes(f.pressure),
+                lanes(f.viscosity),
+                lanes(f.density),
+            );
+            let fl: [bool; LANES] = f.fluid[j..j + LANES].try_into().unwrap();
+            let vj: [[f64; 3]; LANES] = f.velocity[j..j + LANES].try_into().unwrap();
+            for l in 0..LANES {
+                let t = force_term(
+                    kernel,
+                    k,
+                    me,
+                    [q[0] - xj[l], q[1] - yj[l], q[2] - zj[l]],
+                    volj[l],
+                    pj[l],
+                    muj[l],
+                    fl[l],
+                    vj[l],
+                    rhoj[l],
+                );
+                add(l, t);
+            }
+            j += LANES;
+        }
+        for (l, j) in (j..range.end).enumerate() {
+            let t = force_term(
+                kernel,
+                k,
+                me,
+                [q[0] - f.x[j], q[1] - f.y[j], q[2] - f.z[j]],
+                f.volume[j],
+                f.pressure[j],
+                f.viscosity[j],
+                f.fluid[j],
+                f.velocity[j],
+                f.density[j],
+            );
+            add(l, t);
+        }
+    }
+    [lane_sum(&acc[0]), lane_sum(&acc[1]), lane_sum(&acc[2])]
 }
 
 fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
@@ -415,14 +551,17 @@ impl Fluid {
         fluid_p.resize(n, 0.0);
         out.volume.resize(n, 0.0);
         out.viscosity.resize(n, 0.0);
+        out.fluid.resize(n, false);
         fluid_p
             .par_iter_mut()
             .zip(out.volume.par_iter_mut())
             .zip(out.viscosity.par_iter_mut())
+            .zip(out.fluid.par_iter_mut())
             .enumerate()
-            .for_each(|(i, ((p, vol), mu))| {
+            .for_each(|(i, (((p, vol), mu), fluid))| {
                 let ph = parts.phase[i] as usize;
                 *vol = parts.volume(i);
+                *fluid = self.is_fluid[ph];
                 (*p, *mu) = if self.is_fluid[ph] {
                     (
                         self.pressure(ph, parts.rho[i]),
@@ -733,8 +872,71 @@ impl Fluid {
         out: &mut FluidRates,
     ) {
         out.resize(parts.len());
+        if cells.runs_exact() {
+            self.rates_runs(parts, cells, kernel, wall, &mut out.accel);
+            return;
+        }
+        self.rates_pairs(parts, cells, kernel, wall, &mut out.accel);
+    }
+
+    /// [`Self::rates`] over runs of candidates, [`LANES`] at a time (see `continuity_runs`).
+    fn rates_runs(
+        &self,
+        parts: &Particles,
+        cells: &CellList,
+        kernel: &(impl Kernel + ?Sized),
+        wall: &WallState,
+        accel: &mut [[f64; 3]],
+    ) {
+        let f = ForceFields {
+            x: &parts.x,
+            y: &parts.y,
+            z: &parts.z,
+            volume: &wall.volume,
+            pressure: &wall.pressure,
+            viscosity: &wall.viscosity,
+            fluid: &wall.fluid,
+            velocity: &wall.velocity,
+            density: &wall.density,
+        };
+        let k = ForceConstants {
+            av: self.alpha * self.h * self.c0,
+            eta2: self.eta2,
+            laplacian_scale: self.laplacian_scale,
+            r2max: cells.radius() * cells.radius(),
+        };
+        accel.par_iter_mut().enumerate().for_each(|(i, acc)| {
+            if !self.is_fluid[parts.phase[i] as usize] {
+                *acc = [0.0; 3];
+                return;
+            }
+            let own = ForceParticle {
+                p: parts.position(i),
+                v: parts.velocity(i),
+                rho: parts.rho[i],
+                pressure: wall.pressure[i],
+                mu: wall.viscosity[i],
+            };
+            let a = rates_of(cells, kernel, &f, &k, i, &own);
+            *acc = [
+                a[0] + self.gravity[0],
+                a[1] + self.gravity[1],
+                a[2] + self.gravity[2],
+            ];
+        });
+    }
+
+    /// [`Self::rates`] pair by pair, where pairs need the minimum image one by one.
+    fn rates_pairs(
+        &self,
+        parts: &Particles,
+        cells: &CellList,
+        kernel: &(impl Kernel + ?Sized),
+        wall: &WallState,
+        accel: &mut [[f64; 3]],
+    ) {
         let av = self.alpha * self.h * self.c0;
-        out.accel.par_iter_mut().enumerate().for_each(|(i, acc)| {
+        accel.par_iter_mut().enumerate().for_each(|(i, acc)| {
             let pi_phase = parts.phase[i] as usize;
             if !self.is_fluid[pi_phase] {
                 *acc = [0.0; 3];
@@ -790,14 +992,15 @@ mod tests {
     use crate::case::Case;
 
     #[test]
-    fn continuity_over_runs_matches_the_pair_by_pair_sum() {
+    fn continuity_and_forces_over_runs_match_the_pair_by_pair_sums() {
         // A 3D column of fluid beside a wall, stirred and compressed unevenly, with gravity:
         // the vectorised run pass and the pair loop agree to round-off.
         let src = "[simulation]\ndimension = 3\ndx = 0.01\nend_time = 1.0\nfluid_dynamics = true\n\
                    sound_speed = 20.0\ngravity = [0.0, -3.0, -9.81]\ndensity_diffusion = 0.1\n\
+                   artificial_viscosity = 0.1\n\
                    kernel = \"cubic_spline\"\nh_factor = 1.7320508075688772\n\
                    [domain]\nlo = [-0.03, -0.03, -0.03]\nhi = [0.1, 0.1, 0.1]\n\
-                   [[phase]]\nname = \"water\"\ntype = \"FLUID\"\nrho_0 = 1000.0\ntemp_0 = 300.0\nheat_cap = 4180.0\nheat_cond = 0.6\n\
+                   [[phase]]\nname = \"water\"\ntype = \"FLUID\"\nrho_0 = 1000.0\ntemp_0 = 300.0\nheat_cap = 4180.0\nheat_cond = 0.6\ndyn_visc = 0.001\n\
                    [[phase]]\nname = \"tank\"\ntype = \"WALL\"\nrho_0 = 7850.0\ntemp_0 = 300.0\nheat_cap = 470.0\nheat_cond = 45.0\n\
                    [[region]]\nphase = \"water\"\nshape = \"box\"\nlo = [0.0, 0.0, 0.0]\nhi = [0.08, 0.08, 0.06]\n\
                    [[region]]\nphase = \"tank\"\nshape = \"box\"\nlo = [-0.03, -0.03, -0.03]\nhi = [0.1, 0.1, 0.0]\n";
@@ -815,6 +1018,7 @@ mod tests {
         }
         let kernel = crate::kernel::make(case.simulation.kernel, case.simulation.h(), 3);
         let mut cells = CellList::new(&case.domain, 3, kernel.support());
+        cells.track_motion(true);
         cells.sort(&mut parts);
         assert!(cells.runs_exact() && fluid.series_covers_support(cells.radius()));
         let mut volume = Vec::new();
@@ -830,6 +1034,23 @@ mod tests {
             .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
         println!(
             "largest |drho| {scale:.3e}, runs against pairs {:.1e} of it",
+            worst / scale
+        );
+        assert!(scale > 1.0 && worst <= 1e-12 * scale);
+
+        // The force pass the same way, walls extrapolated from the stirred fluid.
+        let mut wall = WallState::default();
+        fluid.wall_state(&parts, &cells, &kernel, &WallMotion::default(), &mut wall);
+        fluid.rates(&parts, &cells, &kernel, &wall, &mut rates);
+        let mut pairs = vec![[0.0; 3]; parts.len()];
+        fluid.rates_pairs(&parts, &cells, &kernel, &wall, &mut pairs);
+        let norm = |a: &[f64; 3]| (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+        let scale = pairs.iter().map(norm).fold(0.0f64, f64::max);
+        let worst = rates.accel.iter().zip(&pairs).fold(0.0f64, |m, (a, b)| {
+            m.max(norm(&[a[0] - b[0], a[1] - b[1], a[2] - b[2]]))
+        });
+        println!(
+            "largest |a| {scale:.3e}, runs against pairs {:.1e} of it",
             worst / scale
         );
         assert!(scale > 1.0 && worst <= 1e-12 * scale);
