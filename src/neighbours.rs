@@ -472,7 +472,7 @@ impl CellList {
             }
         };
         let (xs, ys, zs) = (&parts.x[..], &parts.y[..], &parts.z[..]);
-        self.visit_runs(i, |range, [sx, sy, sz]| {
+        for (range, [sx, sy, sz]) in self.walk(i) {
             // p - (q + shift), the shift taking q to its image next to p.
             let (px, py, pz) = (p[0] - sx, p[1] - sy, p[2] - sz);
             for j in range {
@@ -491,11 +491,11 @@ impl CellList {
                     len = 0;
                 }
             }
-        });
+        }
         flush(len, &js, &ds, &r2s);
     }
 
-    /// Whether [`Self::for_each_run`] may be used: each candidate's displacement is then
+    /// Whether [`Self::runs`] may be used: each candidate's displacement is then
     /// `p_i - (p_j + shift)` with the run's shift (false where pairs need the minimum image
     /// one by one: moving particles on a periodic axis, or too few cells across one).
     #[inline]
@@ -503,52 +503,23 @@ impl CellList {
         self.shifts_exact && !(self.track && self.periodic.iter().any(|&p| p))
     }
 
-    /// Calls `f(range, shift)` for every run of contiguous candidates around particle `i`
-    /// (particle `i` itself included), in the order [`Self::for_each_neighbour`] visits them:
-    /// `p_i - (p_j + shift)` is the displacement of candidate `j`, and the caller tests the
-    /// radius itself, which lets a pair term run over a whole run without branches.
-    /// Requires [`Self::runs_exact`].
-    #[inline]
-    pub fn for_each_run(&self, i: usize, f: impl FnMut(std::ops::Range<usize>, [f64; 3])) {
-        debug_assert!(self.runs_exact());
-        self.visit_runs(i, f)
-    }
-
-    /// Calls `f(range, shift)` for every non-empty run of contiguous particles in the cells
-    /// around particle `i`'s sorted cell: consecutive cells along x with one image shift
-    /// (cells are numbered along x first), rows in y, then planes in z.
-    #[inline]
-    fn visit_runs(&self, i: usize, mut f: impl FnMut(std::ops::Range<usize>, [f64; 3])) {
-        let c = self.sorted_cell(i);
-        let [ax, ay, az] =
-            std::array::from_fn(|a| around(c[a], self.n[a], self.periodic[a], self.length[a]));
-        for &(cz, sz) in &az.0[..az.1] {
-            for &(cy, sy) in &ay.0[..ay.1] {
-                let mut k = 0;
-                while k < ax.1 {
-                    let (first, sx) = ax.0[k];
-                    let mut last = first;
-                    k += 1;
-                    while k < ax.1 && ax.0[k].0 == last + 1 && ax.0[k].1 == sx {
-                        last += 1;
-                        k += 1;
-                    }
-                    let range =
-                        self.particles_in_run(self.key([first, cy, cz]), self.key([last, cy, cz]));
-                    if !range.is_empty() {
-                        f(range, [sx, sy, sz]);
-                    }
-                }
-            }
-        }
-    }
-
-    /// The runs of [`Self::for_each_run`] as an iterator (one `next` inlined where it is
-    /// called, so a caller compiled for wider vector units keeps its loop in them).
-    /// Requires [`Self::runs_exact`].
+    /// The runs of contiguous candidates around particle `i` (itself included), in the order
+    /// [`Self::for_each_neighbour`] visits them, each with the image shift that makes
+    /// `p_i - (p_j + shift)` candidate `j`'s displacement; the caller tests the radius itself,
+    /// which lets a pair term run over a whole run without branches. The iterator's `next` is
+    /// inlined where it is called, so a caller compiled for wider vector units keeps its loop
+    /// in them. Requires [`Self::runs_exact`].
     #[inline(always)]
     pub fn runs(&self, i: usize) -> Runs<'_> {
         debug_assert!(self.runs_exact());
+        self.walk(i)
+    }
+
+    /// The runs of contiguous particles in the cells around particle `i`'s sorted cell:
+    /// consecutive cells along x with one image shift (cells are numbered along x first),
+    /// rows in y, then planes in z.
+    #[inline(always)]
+    fn walk(&self, i: usize) -> Runs<'_> {
         let c = self.sorted_cell(i);
         Runs {
             cells: self,
