@@ -400,7 +400,8 @@ fn flows_of<K: Kernel + ?Sized>(
     for (range, sh) in cells.runs(i) {
         let q = [me.p[0] - sh[0], me.p[1] - sh[1], me.p[2] - sh[2]];
         let mut j = range.start;
-        while j + LANES <= range.end {
+        while j < range.end && j + LANES <= p.x.len() {
+            let live = range.end - j;
             let lanes = |s: &[f64]| -> [f64; LANES] { s[j..j + LANES].try_into().unwrap() };
             let (xj, yj, zj) = (lanes(&p.x), lanes(&p.y), lanes(&p.z));
             let (tj, kj, mj, rj) = (
@@ -422,8 +423,9 @@ fn flows_of<K: Kernel + ?Sized>(
                     mj[l],
                     rj[l],
                 );
-                own[l] += o;
-                cross[l] += c;
+                let on = l < live;
+                own[l] += if on { o } else { 0.0 };
+                cross[l] += if on { c } else { 0.0 };
             }
             j += LANES;
         }

@@ -222,13 +222,16 @@ fn continuity_run<K: Kernel + ?Sized>(
 ) {
     let [qx, qy, qz] = q;
     let mut j = range.start;
-    while j + LANES <= range.end {
+    // Whole chunks of LANES, the last one with the lanes past the run's end switched off (they
+    // read the next particles, which exist unless the run ends the arrays).
+    while j < range.end && j + LANES <= f.x.len() {
+        let live = range.end - j;
         let lanes = |s: &[f64]| -> [f64; LANES] { s[j..j + LANES].try_into().unwrap() };
         let (xj, yj, zj) = (lanes(f.x), lanes(f.y), lanes(f.z));
         let (vxj, vyj, vzj) = (lanes(f.vx), lanes(f.vy), lanes(f.vz));
         let (volj, dvj, rj) = (lanes(f.volume), lanes(f.dvol), lanes(f.rho));
         for l in 0..LANES {
-            acc[l] += continuity_term(
+            let t = continuity_term(
                 kernel,
                 c,
                 [qx - xj[l], qy - yj[l], qz - zj[l]],
@@ -238,6 +241,7 @@ fn continuity_run<K: Kernel + ?Sized>(
                 rj[l],
                 r2max,
             );
+            acc[l] += if l < live { t } else { 0.0 };
         }
         j += LANES;
     }
@@ -349,7 +353,8 @@ fn rates_of<K: Kernel + ?Sized>(
                 acc[a][l] += t[a];
             }
         };
-        while j + LANES <= range.end {
+        while j < range.end && j + LANES <= f.x.len() {
+            let live = range.end - j;
             let lanes = |s: &[f64]| -> [f64; LANES] { s[j..j + LANES].try_into().unwrap() };
             let (xj, yj, zj) = (lanes(f.x), lanes(f.y), lanes(f.z));
             let (volj, pj, muj, rhoj) = (
@@ -373,7 +378,7 @@ fn rates_of<K: Kernel + ?Sized>(
                     vj[l],
                     rhoj[l],
                 );
-                add(l, t);
+                add(l, if l < live { t } else { [0.0; 3] });
             }
             j += LANES;
         }
