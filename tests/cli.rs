@@ -206,6 +206,19 @@ fn a_moving_case_benches_after_advancing_with_a_profile_and_its_run_reports_sort
          [[region]]\nphase = \"tank\"\nshape = \"box\"\nlo = [-0.04, 0.0]\nhi = [0.0, 0.3]\n",
     )
     .unwrap();
+    // With --threads 1, one row at one thread (the worker count asked for is the one timed).
+    let one = stdout_of(
+        tool()
+            .args(["--threads", "1", "bench", "--steps", "1"])
+            .arg(&case),
+    );
+    let threads: Vec<&str> = one
+        .lines()
+        .skip(1)
+        .filter(|l| !l.contains("share of the loop"))
+        .map(|l| l.split_whitespace().nth(1).unwrap_or(""))
+        .collect();
+    assert_eq!(threads, ["1"], "{one}");
     let text = stdout_of(
         tool()
             .args(["bench", "--steps", "4", "--after", "0.05"])

@@ -109,7 +109,8 @@ enum Command {
         #[arg(short, long)]
         output: Option<PathBuf>,
     },
-    /// Time the step loop of benchmark cases with one thread and with all threads.
+    /// Time the step loop of benchmark cases with one thread and with all threads (or as
+    /// many as --threads says).
     Bench {
         /// Case files (default: every .toml in benches/cases).
         cases: Vec<PathBuf>,
@@ -148,7 +149,7 @@ fn main() -> ExitCode {
             cases,
             steps,
             after,
-        } => bench(cases, steps, after),
+        } => bench(cases, steps, after, cli.threads),
         Command::Fmu {
             case,
             output,
@@ -468,7 +469,12 @@ fn model_description(path: &Path, output: Option<PathBuf>) -> Result<()> {
     Ok(())
 }
 
-fn bench(mut cases: Vec<PathBuf>, steps: Option<u64>, after: Option<f64>) -> Result<()> {
+fn bench(
+    mut cases: Vec<PathBuf>,
+    steps: Option<u64>,
+    after: Option<f64>,
+    threads: Option<u16>,
+) -> Result<()> {
     if cases.is_empty() {
         let dir = Path::new("benches/cases");
         let mut found: Vec<PathBuf> = std::fs::read_dir(dir)
@@ -479,7 +485,12 @@ fn bench(mut cases: Vec<PathBuf>, steps: Option<u64>, after: Option<f64>) -> Res
         found.sort();
         cases = found;
     }
-    let all = std::thread::available_parallelism().map_or(1, |n| n.get());
+    // One thread, then all cores or the number asked for (once, where that is one).
+    let all = threads.map_or_else(
+        || std::thread::available_parallelism().map_or(1, |n| n.get()),
+        |n| n as usize,
+    );
+    let counts: &[usize] = if all == 1 { &[1] } else { &[1, all] };
     say!(
         "{:<28} {:>8} {:>10} {:>6} {:>7} {:>9} {:>12} {:>12} {:>14} {:>14} {:>10} {:>10} {:>10}",
         "case",
@@ -499,7 +510,7 @@ fn bench(mut cases: Vec<PathBuf>, steps: Option<u64>, after: Option<f64>) -> Res
     for path in &cases {
         let case = Case::load(path)?;
         let name = path.file_stem().unwrap_or_default().to_string_lossy();
-        for threads in [1, all] {
+        for &threads in counts {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
                 .build()?;
