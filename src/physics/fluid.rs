@@ -121,12 +121,12 @@ fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
 }
 
 /// `(1 + x)^(1/7) - 1`, the relative density change of the Tait equation over a pressure
-/// step `x B`. Across one kernel support x = rho g r / B is of order 1e-3 or less, where a
-/// four-term series is exact to 1e-12 (relative) and several times cheaper than `powf`,
-/// which this pair term would otherwise call for every pair.
+/// step `x B`. Across one kernel support x = rho g r / B is of order 1e-3, where the series
+/// [`hydrostatic_series`] is exact and several times cheaper than `powf`, which this pair
+/// term would otherwise call for every pair.
 fn hydrostatic_ratio(x: f64) -> f64 {
-    if x.abs() < 1e-3 {
-        x * (1.0 / 7.0 + x * (-3.0 / 49.0 + x * (13.0 / 343.0 + x * (-65.0 / 2401.0))))
+    if x.abs() < SERIES_LIMIT {
+        hydrostatic_series(x)
     } else {
         (1.0 + x).max(1e-6).powf(1.0 / GAMMA) - 1.0
     }
@@ -286,6 +286,8 @@ struct ForceParticle {
     p: [f64; 3],
     v: [f64; 3],
     rho: f64,
+    /// 1 / rho, divided once per particle rather than per candidate.
+    inv_rho: f64,
     pressure: f64,
     mu: f64,
 }
@@ -309,7 +311,7 @@ fn force_term<K: Kernel + ?Sized>(
 ) -> [f64; 3] {
     let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
     let g = kernel.dw_dr_over_r(r2.sqrt());
-    let inv_rho_i = 1.0 / me.rho;
+    let inv_rho_i = me.inv_rho;
     let pterm = -vol * (me.pressure + p_j) * inv_rho_i;
     let mu_j = if fluid_j { mu_j } else { me.mu };
     let vij = [me.v[0] - v_j[0], me.v[1] - v_j[1], me.v[2] - v_j[2]];
@@ -919,6 +921,7 @@ impl Fluid {
                 p: parts.position(i),
                 v: parts.velocity(i),
                 rho: parts.rho[i],
+                inv_rho: 1.0 / parts.rho[i],
                 pressure: wall.pressure[i],
                 mu: wall.viscosity[i],
             };
