@@ -158,6 +158,26 @@ struct RunFields<'a> {
     dvol: &'a [f64],
 }
 
+impl RunFields<'_> {
+    /// The same fields, each cut to the positions' length: the chunk loop's single bound
+    /// then covers every field (no bounds check per field and chunk).
+    #[inline(always)]
+    fn trimmed(&self) -> RunFields<'_> {
+        let n = self.x.len();
+        RunFields {
+            x: self.x,
+            y: &self.y[..n],
+            z: &self.z[..n],
+            vx: &self.vx[..n],
+            vy: &self.vy[..n],
+            vz: &self.vz[..n],
+            rho: &self.rho[..n],
+            volume: &self.volume[..n],
+            dvol: &self.dvol[..n],
+        }
+    }
+}
+
 /// One candidate's continuity term: `rho_i V_j (v_i - v_j) . grad W`, minus the density
 /// diffusion `dh V_j psi_ji . grad W` of fluid neighbours (see `Fluid::continuity`); zero
 /// outside the radius and for the particle itself. `c`: rho_i, v_i (3), rho_0, rho_0 / B,
@@ -200,6 +220,7 @@ fn continuity_of<K: Kernel + ?Sized>(
     c: [f64; 10],
     r2max: f64,
 ) -> f64 {
+    let f = &f.trimmed();
     let mut acc = [0.0f64; LANES];
     for (range, sh) in cells.runs(i) {
         let q = [p[0] - sh[0], p[1] - sh[1], p[2] - sh[2]];
@@ -272,6 +293,25 @@ struct ForceFields<'a> {
     density: &'a [f64],
 }
 
+impl ForceFields<'_> {
+    /// The same fields cut to the positions' length (see [`RunFields::trimmed`]).
+    #[inline(always)]
+    fn trimmed(&self) -> ForceFields<'_> {
+        let n = self.x.len();
+        ForceFields {
+            x: self.x,
+            y: &self.y[..n],
+            z: &self.z[..n],
+            volume: &self.volume[..n],
+            pressure: &self.pressure[..n],
+            viscosity: &self.viscosity[..n],
+            fluid: &self.fluid[..n],
+            velocity: &self.velocity[..n],
+            density: &self.density[..n],
+        }
+    }
+}
+
 /// The force pass's constants: artificial viscosity `alpha h c0`, `eta^2`, the lattice
 /// correction of the viscous term, and the squared radius.
 struct ForceConstants {
@@ -310,16 +350,24 @@ fn force_term<K: Kernel + ?Sized>(
     rho_j: f64,
 ) -> [f64; 3] {
     let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-    let g = kernel.dw_dr_over_r(r2.sqrt());
+    // The kernel's division, 1 / (r^2 + eta^2) and the mean density's division as one (the
+    // divider is the busiest unit in the wide loop): with
+    // `inv = 1 / (den (r^2 + eta^2) (rho_i + rho_j))`, `g = num / den` and so on. At r = 0
+    // `inv` is infinite; that lane is the particle itself and is switched off below.
+    let (num, den) = kernel.dw_dr_over_r_parts(r2.sqrt());
+    let r2e = r2 + k.eta2;
+    let rho_sum = me.rho + rho_j;
+    let inv = 1.0 / (den * r2e * rho_sum);
+    let g = num * (r2e * rho_sum) * inv;
+    let inv_r2e = den * rho_sum * inv;
     let inv_rho_i = me.inv_rho;
     let pterm = -vol * (me.pressure + p_j) * inv_rho_i;
     let mu_j = if fluid_j { mu_j } else { me.mu };
     let vij = [me.v[0] - v_j[0], me.v[1] - v_j[1], me.v[2] - v_j[2]];
-    let inv_r2e = 1.0 / (r2 + k.eta2);
     let visc = k.laplacian_scale * vol * (me.mu + mu_j) * g * r2 * inv_rho_i * inv_r2e;
     let vr = vij[0] * d[0] + vij[1] * d[1] + vij[2] * d[2];
-    let rho_mean = 0.5 * (me.rho + rho_j);
-    let art = vol * rho_j * k.av * vr.min(0.0) * inv_r2e / rho_mean;
+    // inv_r2e / rho_mean = 2 den inv.
+    let art = vol * rho_j * k.av * vr.min(0.0) * (2.0 * den * inv);
     let s = (pterm + art) * g;
     let keep = r2 < k.r2max && r2 > 0.0;
     let t = [
@@ -346,6 +394,7 @@ fn rates_of<K: Kernel + ?Sized>(
     i: usize,
     me: &ForceParticle,
 ) -> [f64; 3] {
+    let f = &f.trimmed();
     let mut acc = [[0.0f64; LANES]; 3];
     for (range, sh) in cells.runs(i) {
         let q = [me.p[0] - sh[0], me.p[1] - sh[1], me.p[2] - sh[2]];
