@@ -79,9 +79,18 @@ pub struct CellList {
 /// The distinct neighbour cell coordinates of cell coordinate `c` along one axis of `n`
 /// cells (within `SUB` cells, wrapped on a periodic axis), each with the periodic image shift
 /// to add to a position in that cell. Returns the entries and how many there are.
+#[inline]
 fn around(c: usize, n: usize, periodic: bool, length: f64) -> ([(usize, f64); 2 * SUB + 1], usize) {
     let mut cs = [(0usize, 0.0f64); 2 * SUB + 1];
     let mut len = 0;
+    if !periodic {
+        // Distinct by construction: the cells within SUB that the axis has.
+        for k in c.saturating_sub(SUB)..=(c + SUB).min(n - 1) {
+            cs[len] = (k, 0.0);
+            len += 1;
+        }
+        return (cs, len);
+    }
     let span = SUB as i64;
     for off in -span..=span {
         let k = c as i64 + off;
@@ -105,8 +114,13 @@ fn around(c: usize, n: usize, periodic: bool, length: f64) -> ([(usize, f64); 2 
 /// Runs of contiguous candidates around one particle: [`CellList::runs`].
 pub struct Runs<'a> {
     cells: &'a CellList,
-    axes: [([(usize, f64); 2 * SUB + 1], usize); 3],
-    /// Position in the walk: plane `z`, row `y`, next cell `x` along the row.
+    /// Cells along y and z around the particle's cell, with their image shifts.
+    axes: [([(usize, f64); 2 * SUB + 1], usize); 2],
+    /// The x cells as segments of consecutive cells with one shift (first, last, shift): one
+    /// segment unless a periodic x axis wraps.
+    segments: [(usize, usize, f64); 2 * SUB + 1],
+    nseg: usize,
+    /// Position in the walk: plane `z`, row `y`, next segment `x` along the row.
     z: usize,
     y: usize,
     x: usize,
@@ -117,29 +131,22 @@ impl Iterator for Runs<'_> {
 
     #[inline(always)]
     fn next(&mut self) -> Option<Self::Item> {
-        let [ax, ay, az] = &self.axes;
+        let [ay, az] = &self.axes;
         loop {
-            if self.z == az.1 {
-                return None;
+            if self.x == self.nseg {
+                self.x = 0;
+                self.y += 1;
             }
             if self.y == ay.1 {
                 self.y = 0;
                 self.z += 1;
-                continue;
             }
-            if self.x == ax.1 {
-                self.x = 0;
-                self.y += 1;
-                continue;
+            if self.z >= az.1 {
+                return None;
             }
             let ((cy, sy), (cz, sz)) = (ay.0[self.y], az.0[self.z]);
-            let (first, sx) = ax.0[self.x];
-            let mut last = first;
+            let (first, last, sx) = self.segments[self.x];
             self.x += 1;
-            while self.x < ax.1 && ax.0[self.x].0 == last + 1 && ax.0[self.x].1 == sx {
-                last += 1;
-                self.x += 1;
-            }
             let c = self.cells;
             let range = c.particles_in_run(c.key([first, cy, cz]), c.key([last, cy, cz]));
             if !range.is_empty() {
@@ -521,11 +528,23 @@ impl CellList {
     #[inline(always)]
     fn walk(&self, i: usize) -> Runs<'_> {
         let c = self.sorted_cell(i);
+        let (ax, nx) = around(c[0], self.n[0], self.periodic[0], self.length[0]);
+        let mut segments = [(0usize, 0usize, 0.0f64); 2 * SUB + 1];
+        let mut nseg = 0;
+        for &(k, shift) in &ax[..nx] {
+            match segments[..nseg].last_mut() {
+                Some((_, last, s)) if *last + 1 == k && *s == shift => *last = k,
+                _ => {
+                    segments[nseg] = (k, k, shift);
+                    nseg += 1;
+                }
+            }
+        }
         Runs {
             cells: self,
-            axes: std::array::from_fn(|a| {
-                around(c[a], self.n[a], self.periodic[a], self.length[a])
-            }),
+            axes: [1, 2].map(|a| around(c[a], self.n[a], self.periodic[a], self.length[a])),
+            segments,
+            nseg,
             y: 0,
             z: 0,
             x: 0,
@@ -539,27 +558,30 @@ impl CellList {
 
     /// Particles of the cells with indices `first..=last` (consecutive along x), after a
     /// sort: contiguous, as the sort orders them by cell index.
-    #[inline]
+    #[inline(always)]
     fn particles_in_run(&self, first: u64, last: u64) -> std::ops::Range<usize> {
         match &self.cells {
             Cells::Dense { start } => {
                 start[first as usize] as usize..start[last as usize + 1] as usize
             }
-            Cells::Sparse { .. } => {
-                // Occupied cells only: the run starts at its first occupied cell and ends
-                // after its last.
-                let mut lo = None;
-                let mut hi = 0..0;
-                for key in first..=last {
-                    let r = self.particles_in(key);
-                    if !r.is_empty() {
-                        lo.get_or_insert(r.start);
-                        hi = r;
-                    }
-                }
-                lo.map_or(0..0, |lo| lo..hi.end)
+            Cells::Sparse { .. } => self.sparse_run(first, last),
+        }
+    }
+
+    /// [`Self::particles_in_run`] over occupied cells only: the run starts at its first
+    /// occupied cell and ends after its last (out of line: the dense grid is the common case).
+    #[inline(never)]
+    fn sparse_run(&self, first: u64, last: u64) -> std::ops::Range<usize> {
+        let mut lo = None;
+        let mut hi = 0..0;
+        for key in first..=last {
+            let r = self.particles_in(key);
+            if !r.is_empty() {
+                lo.get_or_insert(r.start);
+                hi = r;
             }
         }
+        lo.map_or(0..0, |lo| lo..hi.end)
     }
 
     /// Pairs within the radius, each counted from both sides.
