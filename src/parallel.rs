@@ -17,6 +17,28 @@ pub fn lane_sum(acc: &[f64; LANES]) -> f64 {
     ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]))
 }
 
+/// Walks the candidates `range` (of arrays `len` long) [`LANES`] at a time: `chunk(acc, j,
+/// live)` for each whole chunk from `j`, the last one with only `live` lanes in the run (the
+/// lanes past its end read the next particles, to be switched off), and `tail(acc, lane, j)`
+/// one candidate at a time where a chunk would pass the arrays' end.
+#[inline(always)]
+pub fn over_run<A>(
+    acc: &mut A,
+    range: std::ops::Range<usize>,
+    len: usize,
+    mut chunk: impl FnMut(&mut A, usize, usize),
+    mut tail: impl FnMut(&mut A, usize, usize),
+) {
+    let mut j = range.start;
+    while j < range.end && j + LANES <= len {
+        chunk(acc, j, range.end - j);
+        j += LANES;
+    }
+    for (l, j) in (j..range.end).enumerate() {
+        tail(acc, l, j);
+    }
+}
+
 /// `reduce` over `map(i)` for `i in 0..n`; parallel in chunks of [`CHUNK`] when `n` is larger.
 pub fn map_reduce<T, M, R>(n: usize, identity: T, map: M, reduce: R) -> T
 where

@@ -12,7 +12,7 @@ use rayon::prelude::*;
 use crate::case::{Case, PhaseKind, Viscosity};
 use crate::kernel::Kernel;
 use crate::neighbours::CellList;
-use crate::parallel::{lane_sum, LANES};
+use crate::parallel::{lane_sum, over_run, LANES};
 use crate::particles::Particles;
 
 const GAMMA: f64 = 7.0;
@@ -278,6 +278,143 @@ fn continuity_run<K: Kernel + ?Sized>(
             r2max,
         );
     }
+}
+
+/// What the wall-state pass reads of every candidate.
+struct WallFields<'a> {
+    x: &'a [f64],
+    y: &'a [f64],
+    z: &'a [f64],
+    fluid: &'a [bool],
+    pressure: &'a [f64],
+    rho: &'a [f64],
+    vx: &'a [f64],
+    vy: &'a [f64],
+    vz: &'a [f64],
+}
+
+/// Kernel-weighted sums over a wall particle's fluid neighbours that its state is
+/// extrapolated from (see `Fluid::wall_state`): `w`, `p w`, `rho r w`, `v w`, `r w`.
+#[derive(Default)]
+struct WallSums {
+    w: f64,
+    p: f64,
+    rho_r: [f64; 3],
+    v: [f64; 3],
+    r: [f64; 3],
+}
+
+impl WallSums {
+    fn from_array(s: [f64; 11]) -> Self {
+        WallSums {
+            w: s[0],
+            p: s[1],
+            rho_r: [s[2], s[3], s[4]],
+            v: [s[5], s[6], s[7]],
+            r: [s[8], s[9], s[10]],
+        }
+    }
+}
+
+/// One candidate's terms of [`WallSums`], in its array order; zero outside the radius and for
+/// walls (the wall itself among them).
+#[inline(always)]
+fn wall_term<K: Kernel + ?Sized>(
+    kernel: &K,
+    d: [f64; 3],
+    r2max: f64,
+    fluid: bool,
+    p: f64,
+    rho: f64,
+    v: [f64; 3],
+) -> [f64; 11] {
+    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+    let w = kernel.w(r2.sqrt());
+    let w = if r2 < r2max && fluid { w } else { 0.0 };
+    let rw = rho * w;
+    [
+        w,
+        p * w,
+        rw * d[0],
+        rw * d[1],
+        rw * d[2],
+        v[0] * w,
+        v[1] * w,
+        v[2] * w,
+        d[0] * w,
+        d[1] * w,
+        d[2] * w,
+    ]
+}
+
+/// [`WallSums`] of wall particle `i` over the runs of its candidates, [`LANES`] at a time;
+/// compiled per instruction set like `continuity_of`, with the same bits from every version.
+#[multiversion::multiversion(targets("x86_64+avx512f", "x86_64+avx2"))]
+fn wall_sums_of<K: Kernel + ?Sized>(
+    cells: &CellList,
+    kernel: &K,
+    f: &WallFields,
+    i: usize,
+    p: [f64; 3],
+    r2max: f64,
+) -> WallSums {
+    let n = f.x.len();
+    let (y, z, fl, pr, rho) = (
+        &f.y[..n],
+        &f.z[..n],
+        &f.fluid[..n],
+        &f.pressure[..n],
+        &f.rho[..n],
+    );
+    let (vx, vy, vz) = (&f.vx[..n], &f.vy[..n], &f.vz[..n]);
+    let x = f.x;
+    let mut acc = [[0.0f64; LANES]; 11];
+    for (range, sh) in cells.runs(i) {
+        let q = [p[0] - sh[0], p[1] - sh[1], p[2] - sh[2]];
+        let term = |j: usize| {
+            wall_term(
+                kernel,
+                [q[0] - x[j], q[1] - y[j], q[2] - z[j]],
+                r2max,
+                fl[j],
+                pr[j],
+                rho[j],
+                [vx[j], vy[j], vz[j]],
+            )
+        };
+        over_run(
+            &mut acc,
+            range,
+            n,
+            |acc, j, live| {
+                let lanes = |s: &[f64]| -> [f64; LANES] { s[j..j + LANES].try_into().unwrap() };
+                let (xj, yj, zj) = (lanes(x), lanes(y), lanes(z));
+                let (pj, rj) = (lanes(pr), lanes(rho));
+                let (vxj, vyj, vzj) = (lanes(vx), lanes(vy), lanes(vz));
+                let fj: [bool; LANES] = fl[j..j + LANES].try_into().unwrap();
+                for l in 0..LANES {
+                    let t = wall_term(
+                        kernel,
+                        [q[0] - xj[l], q[1] - yj[l], q[2] - zj[l]],
+                        r2max,
+                        fj[l] && l < live,
+                        pj[l],
+                        rj[l],
+                        [vxj[l], vyj[l], vzj[l]],
+                    );
+                    for (a, t) in acc.iter_mut().zip(t) {
+                        a[l] += t;
+                    }
+                }
+            },
+            |acc, l, j| {
+                for (a, t) in acc.iter_mut().zip(term(j)) {
+                    a[l] += t;
+                }
+            },
+        );
+    }
+    WallSums::from_array(acc.map(|a| lane_sum(&a)))
 }
 
 /// What the run-based force pass reads of every candidate.
@@ -598,6 +735,20 @@ impl Fluid {
         motion: &WallMotion,
         out: &mut WallState,
     ) {
+        self.wall_state_by(parts, cells, kernel, motion, out, cells.runs_exact());
+    }
+
+    /// [`Self::wall_state`], the sums over runs of candidates (`runs`, which requires
+    /// [`CellList::runs_exact`]) or pair by pair.
+    fn wall_state_by(
+        &self,
+        parts: &Particles,
+        cells: &CellList,
+        kernel: &(impl Kernel + ?Sized),
+        motion: &WallMotion,
+        out: &mut WallState,
+        runs: bool,
+    ) {
         let n = parts.len();
         out.pressure.resize(n, 0.0);
         out.density.resize(n, 0.0);
@@ -627,6 +778,19 @@ impl Fluid {
                     (0.0, 0.0)
                 };
             });
+        let fluid = &out.fluid;
+        let fields = WallFields {
+            x: &parts.x,
+            y: &parts.y,
+            z: &parts.z,
+            fluid,
+            pressure: &fluid_p,
+            rho: &parts.rho,
+            vx: &parts.vx,
+            vy: &parts.vy,
+            vz: &parts.vz,
+        };
+        let r2max = cells.radius() * cells.radius();
         out.pressure
             .par_iter_mut()
             .zip(out.density.par_iter_mut())
@@ -640,25 +804,31 @@ impl Fluid {
                     *v = own;
                     return;
                 }
-                let (mut sw, mut sp) = (0.0, 0.0);
-                let (mut srho, mut sv, mut sr) = ([0.0; 3], [0.0; 3], [0.0; 3]);
                 // A wall with no other phase near (away from the fluid, or deep inside the
-                // wall) has no fluid to extrapolate from: sw stays 0.
-                if cells.meets_other_phases(i) {
-                    cells.for_each_neighbour(parts, i, |j, r, r2| {
-                        if !self.is_fluid(parts.phase[j]) {
-                            return;
-                        }
-                        let w = kernel.w(r2.sqrt());
-                        sw += w;
-                        sp += fluid_p[j] * w;
-                        for a in 0..3 {
-                            srho[a] += parts.rho[j] * r[a] * w;
-                            sv[a] += parts.velocity(j)[a] * w;
-                            sr[a] += r[a] * w;
+                // wall) has no fluid to extrapolate from: the sums stay 0.
+                let s = if !cells.meets_other_phases(i) {
+                    WallSums::default()
+                } else if runs {
+                    wall_sums_of(cells, kernel, &fields, i, parts.position(i), r2max)
+                } else {
+                    let mut s = [0.0; 11];
+                    cells.for_each_neighbour(parts, i, |j, r, _| {
+                        let t = wall_term(
+                            kernel,
+                            r,
+                            r2max,
+                            fluid[j],
+                            fluid_p[j],
+                            parts.rho[j],
+                            parts.velocity(j),
+                        );
+                        for (a, t) in s.iter_mut().zip(t) {
+                            *a += t;
                         }
                     });
-                }
+                    WallSums::from_array(s)
+                };
+                let (sw, sp, srho, sv, sr) = (s.w, s.p, s.rho_r, s.v, s.r);
                 if sw > 0.0 {
                     let (aw, spin) = motion.at(i);
                     let ga = [
@@ -1049,7 +1219,7 @@ mod tests {
     use crate::case::Case;
 
     #[test]
-    fn continuity_and_forces_over_runs_match_the_pair_by_pair_sums() {
+    fn continuity_wall_states_and_forces_over_runs_match_the_pair_by_pair_sums() {
         // A 3D column of fluid beside a wall, stirred and compressed unevenly, with gravity:
         // the vectorised run pass and the pair loop agree to round-off.
         let src = "[simulation]\ndimension = 3\ndx = 0.01\nend_time = 1.0\nfluid_dynamics = true\n\
@@ -1095,13 +1265,40 @@ mod tests {
         );
         assert!(scale > 1.0 && worst <= 1e-12 * scale);
 
-        // The force pass the same way, walls extrapolated from the stirred fluid.
+        let norm = |a: &[f64; 3]| (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+        // The wall states the same way, extrapolated from the stirred fluid.
         let mut wall = WallState::default();
-        fluid.wall_state(&parts, &cells, &kernel, &WallMotion::default(), &mut wall);
+        let still = WallMotion::default();
+        fluid.wall_state(&parts, &cells, &kernel, &still, &mut wall);
+        let mut by_pairs = WallState::default();
+        fluid.wall_state_by(&parts, &cells, &kernel, &still, &mut by_pairs, false);
+        let walls: Vec<usize> = (0..parts.len())
+            .filter(|&i| !fluid.is_fluid(parts.phase[i]) && wall.pressure[i] > 0.0)
+            .collect();
+        let p_scale = walls.iter().fold(0.0f64, |m, &i| m.max(wall.pressure[i]));
+        let v_scale = walls
+            .iter()
+            .fold(0.0f64, |m, &i| m.max(norm(&wall.velocity[i])));
+        let (mut dp, mut dv) = (0.0f64, 0.0f64);
+        for &i in &walls {
+            dp = dp.max((wall.pressure[i] - by_pairs.pressure[i]).abs());
+            let d = std::array::from_fn(|a| wall.velocity[i][a] - by_pairs.velocity[i][a]);
+            dv = dv.max(norm(&d));
+        }
+        println!(
+            "{} wet walls: largest p {p_scale:.3e} Pa, runs against pairs {:.1e} of it; \
+             velocity {:.1e} of {v_scale:.3e} m/s",
+            walls.len(),
+            dp / p_scale,
+            dv / v_scale
+        );
+        assert!(walls.len() > 100 && p_scale > 10.0 && v_scale > 0.1);
+        assert!(dp <= 1e-12 * p_scale && dv <= 1e-12 * v_scale);
+
+        // The force pass the same way.
         fluid.rates(&parts, &cells, &kernel, &wall, &mut rates);
         let mut pairs = vec![[0.0; 3]; parts.len()];
         fluid.rates_pairs(&parts, &cells, &kernel, &wall, &mut pairs);
-        let norm = |a: &[f64; 3]| (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
         let scale = pairs.iter().map(norm).fold(0.0f64, f64::max);
         let worst = rates.accel.iter().zip(&pairs).fold(0.0f64, |m, (a, b)| {
             m.max(norm(&[a[0] - b[0], a[1] - b[1], a[2] - b[2]]))
