@@ -449,12 +449,11 @@ impl ForceFields<'_> {
     }
 }
 
-/// The force pass's constants: artificial viscosity `alpha h c0`, `eta^2`, the lattice
-/// correction of the viscous term, and the squared radius.
+/// The force pass's constants: twice the artificial viscosity `alpha h c0`, `eta^2` and the
+/// squared radius.
 struct ForceConstants {
-    av: f64,
+    av2: f64,
     eta2: f64,
-    laplacian_scale: f64,
     r2max: f64,
 }
 
@@ -463,8 +462,10 @@ struct ForceParticle {
     p: [f64; 3],
     v: [f64; 3],
     rho: f64,
-    /// 1 / rho, divided once per particle rather than per candidate.
-    inv_rho: f64,
+    /// -1 / rho and the viscous term's lattice correction over rho, divided once per
+    /// particle rather than per candidate.
+    neg_inv_rho: f64,
+    visc_scale: f64,
     pressure: f64,
     mu: f64,
 }
@@ -497,15 +498,16 @@ fn force_term<K: Kernel + ?Sized>(
     let inv = 1.0 / (den * r2e * rho_sum);
     let g = num * (r2e * rho_sum) * inv;
     let inv_r2e = den * rho_sum * inv;
-    let inv_rho_i = me.inv_rho;
-    let pterm = -vol * (me.pressure + p_j) * inv_rho_i;
     let mu_j = if fluid_j { mu_j } else { me.mu };
     let vij = [me.v[0] - v_j[0], me.v[1] - v_j[1], me.v[2] - v_j[2]];
-    let visc = k.laplacian_scale * vol * (me.mu + mu_j) * g * r2 * inv_rho_i * inv_r2e;
+    let visc = me.visc_scale * (vol * (me.mu + mu_j)) * r2 * (g * inv_r2e);
     let vr = vij[0] * d[0] + vij[1] * d[1] + vij[2] * d[2];
-    // inv_r2e / rho_mean = 2 den inv.
-    let art = vol * rho_j * k.av * vr.min(0.0) * (2.0 * den * inv);
-    let s = (pterm + art) * g;
+    // Pressure, -V_j (p_i + p_j) / rho_i, and artificial viscosity,
+    // V_j rho_j alpha h c0 min(v_ij . r_ij, 0) / ((r^2 + eta^2) rho_mean), with V_j taken out
+    // and inv_r2e / rho_mean = 2 den inv.
+    let pterm = (me.pressure + p_j) * me.neg_inv_rho;
+    let art = rho_j * k.av2 * vr.min(0.0) * den * inv;
+    let s = (vol * (pterm + art)) * g;
     let keep = r2 < k.r2max && r2 > 0.0;
     let t = [
         s * d[0] + visc * vij[0],
@@ -1126,9 +1128,8 @@ impl Fluid {
             density: &wall.density,
         };
         let k = ForceConstants {
-            av: self.alpha * self.h * self.c0,
+            av2: 2.0 * self.alpha * self.h * self.c0,
             eta2: self.eta2,
-            laplacian_scale: self.laplacian_scale,
             r2max: cells.radius() * cells.radius(),
         };
         accel.par_iter_mut().enumerate().for_each(|(i, acc)| {
@@ -1140,7 +1141,8 @@ impl Fluid {
                 p: parts.position(i),
                 v: parts.velocity(i),
                 rho: parts.rho[i],
-                inv_rho: 1.0 / parts.rho[i],
+                neg_inv_rho: -1.0 / parts.rho[i],
+                visc_scale: self.laplacian_scale / parts.rho[i],
                 pressure: wall.pressure[i],
                 mu: wall.viscosity[i],
             };
