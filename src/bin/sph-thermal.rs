@@ -45,7 +45,21 @@ macro_rules! say {
     };
 }
 
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+unsafe extern "C" {
+    /// glibc: returns the free memory of every arena to the system.
+    fn malloc_trim(pad: usize) -> i32;
+}
+
 fn reset_peak() {
+    // What the last case freed goes back to the system first: glibc keeps it resident in the
+    // arena of the thread that freed it, and a new pool's threads may allocate in others, so
+    // without this the resident peak of a row counted the row before it.
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: malloc_trim only releases free pages; it takes no pointers.
+    unsafe {
+        malloc_trim(0);
+    }
     PEAK.store(CURRENT.load(Ordering::Relaxed), Ordering::Relaxed);
     // The kernel's resident-set peak too (Linux: writing 5 to clear_refs resets VmHWM).
     let _ = std::fs::write("/proc/self/clear_refs", "5");

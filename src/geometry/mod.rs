@@ -268,9 +268,9 @@ pub fn estimate(case: &Case) -> Result<Estimate, CaseError> {
     // A case at rest: particle fields, step buffers and cells (about 200 bytes), and 12
     // bytes a neighbour for its stored conduction pairs. A moving case stores no pairs
     // (`neighbours` searches the cells each pass): particle fields (111 bytes), energy
-    // buffers (16), wall states with their fluid flags (57), fluid rates with the continuity pass's diffusion
-    // volumes (40), sort positions and phase flags (25), the cells, and the kinematics of
-    // moving walls (72) where there are any.
+    // buffers (16), wall states with their fluid flags (57), fluid rates (32), sort positions
+    // and phase flags (25), the cells, and the kinematics of moving walls (72) where there are
+    // any.
     let bytes_per_particle = if sim.fluid.is_some() {
         let radius = 2.0 * sim.h();
         let cells = crate::neighbours::CellList::estimated_bytes(
@@ -284,7 +284,7 @@ pub fn estimate(case: &Case) -> Result<Estimate, CaseError> {
         } else {
             0.0
         };
-        249.0 + moving_walls + cells / particles.max(1.0)
+        241.0 + moving_walls + cells / particles.max(1.0)
     } else if sim.energy_transport {
         200.0 + 12.0 * neighbours
     } else {

@@ -39,8 +39,6 @@ pub struct WallState {
     pub viscosity: Vec<f64>,
     /// Whether each particle is fluid (the force pass selects a wall's viscosity by it).
     pub fluid: Vec<bool>,
-    /// The fluid's EOS pressures, which the wall extrapolation reads (scratch).
-    fluid_pressure: Vec<f64>,
 }
 
 /// Rigid-body kinematics of moving wall particles (zero for fixed walls and fluid), in the
@@ -52,13 +50,6 @@ pub struct WallMotion {
     /// Angular velocity [rad/s]: the rigid velocity field differs across the kernel support,
     /// which the no-slip mirror accounts for.
     pub spin: Vec<[f64; 3]>,
-}
-
-impl WallState {
-    /// Bytes of the scratch the wall pass keeps between calls.
-    pub fn scratch_bytes(&self) -> usize {
-        self.fluid_pressure.capacity() * 8
-    }
 }
 
 impl WallMotion {
@@ -75,9 +66,6 @@ impl WallMotion {
 pub struct FluidRates {
     pub accel: Vec<[f64; 3]>,
     pub drho: Vec<f64>,
-    /// Per particle, the volume its density diffuses with: `m / rho` for fluid, 0 for walls
-    /// (scratch of the continuity pass, which reads it for every candidate).
-    diffusion_volume: Vec<f64>,
 }
 
 impl FluidRates {
@@ -155,7 +143,8 @@ struct RunFields<'a> {
     vz: &'a [f64],
     rho: &'a [f64],
     volume: &'a [f64],
-    dvol: &'a [f64],
+    /// Whether each particle is fluid: only fluid neighbours diffuse density.
+    fluid: &'a [bool],
 }
 
 impl RunFields<'_> {
@@ -173,7 +162,7 @@ impl RunFields<'_> {
             vz: &self.vz[..n],
             rho: &self.rho[..n],
             volume: &self.volume[..n],
-            dvol: &self.dvol[..n],
+            fluid: &self.fluid[..n],
         }
     }
 }
@@ -190,10 +179,11 @@ fn continuity_term<K: Kernel + ?Sized>(
     d: [f64; 3],
     v: [f64; 3],
     vol: f64,
-    dv: f64,
+    fluid_j: bool,
     rho_j: f64,
     r2max: f64,
 ) -> f64 {
+    let dv = if fluid_j { vol } else { 0.0 };
     let [rho_i, vxi, vyi, vzi, rho0, rob, dh2, gx, gy, gz] = c;
     let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
     let g = k.dw_dr_over_r(r2.sqrt());
@@ -250,7 +240,8 @@ fn continuity_run<K: Kernel + ?Sized>(
         let lanes = |s: &[f64]| -> [f64; LANES] { s[j..j + LANES].try_into().unwrap() };
         let (xj, yj, zj) = (lanes(f.x), lanes(f.y), lanes(f.z));
         let (vxj, vyj, vzj) = (lanes(f.vx), lanes(f.vy), lanes(f.vz));
-        let (volj, dvj, rj) = (lanes(f.volume), lanes(f.dvol), lanes(f.rho));
+        let (volj, rj) = (lanes(f.volume), lanes(f.rho));
+        let fj: [bool; LANES] = f.fluid[j..j + LANES].try_into().unwrap();
         for l in 0..LANES {
             let t = continuity_term(
                 kernel,
@@ -258,7 +249,7 @@ fn continuity_run<K: Kernel + ?Sized>(
                 [qx - xj[l], qy - yj[l], qz - zj[l]],
                 [vxj[l], vyj[l], vzj[l]],
                 volj[l],
-                dvj[l],
+                fj[l],
                 rj[l],
                 r2max,
             );
@@ -273,7 +264,7 @@ fn continuity_run<K: Kernel + ?Sized>(
             [qx - f.x[j], qy - f.y[j], qz - f.z[j]],
             [f.vx[j], f.vy[j], f.vz[j]],
             f.volume[j],
-            f.dvol[j],
+            f.fluid[j],
             f.rho[j],
             r2max,
         );
@@ -756,12 +747,10 @@ impl Fluid {
         out.density.resize(n, 0.0);
         out.velocity.resize(n, [0.0; 3]);
         // EOS pressures of the fluid first (walls 0): the wall extrapolation reads them.
-        let mut fluid_p = std::mem::take(&mut out.fluid_pressure);
-        fluid_p.resize(n, 0.0);
         out.volume.resize(n, 0.0);
         out.viscosity.resize(n, 0.0);
         out.fluid.resize(n, false);
-        fluid_p
+        out.pressure
             .par_iter_mut()
             .zip(out.volume.par_iter_mut())
             .zip(out.viscosity.par_iter_mut())
@@ -780,29 +769,29 @@ impl Fluid {
                     (0.0, 0.0)
                 };
             });
-        let fluid = &out.fluid;
+        let (fluid, fluid_p) = (&out.fluid, &out.pressure);
         let fields = WallFields {
             x: &parts.x,
             y: &parts.y,
             z: &parts.z,
             fluid,
-            pressure: &fluid_p,
+            pressure: fluid_p,
             rho: &parts.rho,
             vx: &parts.vx,
             vy: &parts.vy,
             vz: &parts.vz,
         };
         let r2max = cells.radius() * cells.radius();
-        out.pressure
+        // The walls' pressures go to `density` first (the fluid's are read meanwhile), and
+        // take their place below.
+        out.density
             .par_iter_mut()
-            .zip(out.density.par_iter_mut())
             .zip(out.velocity.par_iter_mut())
             .enumerate()
-            .for_each(|(i, ((p, d), v))| {
+            .for_each(|(i, (wall_p, v))| {
                 let own = parts.velocity(i);
-                if self.is_fluid(parts.phase[i]) {
-                    *p = fluid_p[i];
-                    *d = parts.rho[i];
+                if fluid[i] {
+                    *wall_p = 0.0;
                     *v = own;
                     return;
                 }
@@ -840,8 +829,7 @@ impl Fluid {
                     ];
                     // Clamped at zero: a wall under suction would pull free-surface fluid
                     // into it (Adami et al. note the same for free-surface flows).
-                    *p = ((sp + dot(ga, srho)) / sw).max(0.0);
-                    *d = self.density_of(self.wall_fluid, *p);
+                    *wall_p = ((sp + dot(ga, srho)) / sw).max(0.0);
                     // No-slip in the wall's frame: the fluid velocity relative to the rigid
                     // field w(x) is mirrored, v = w(x_w) - (mean u_f - mean w(x_f)). Adami's
                     // 2 w - mean u_f plus spin x (mean x_f - x_w) for a turning wall.
@@ -851,12 +839,29 @@ impl Fluid {
                         v[a] = 2.0 * own[a] - sv[a] / sw + dw[a];
                     }
                 } else {
-                    *p = 0.0;
-                    *d = self.rho0[self.wall_fluid];
+                    *wall_p = 0.0;
                     *v = own;
                 }
             });
-        out.fluid_pressure = fluid_p;
+        let rho0 = self.rho0[self.wall_fluid];
+        out.pressure
+            .par_iter_mut()
+            .zip(out.density.par_iter_mut())
+            .zip(out.fluid.par_iter())
+            .enumerate()
+            .for_each(|(i, ((p, d), &fluid))| {
+                if fluid {
+                    *d = parts.rho[i];
+                } else {
+                    // The wall's density: the EOS inverse of its pressure (rho_0 at 0).
+                    *p = *d;
+                    *d = if *p > 0.0 {
+                        self.density_of(self.wall_fluid, *p)
+                    } else {
+                        rho0
+                    };
+                }
+            });
     }
 
     /// Half a kick: velocities of fluid particles advance by `half` [s] at the given
@@ -920,27 +925,23 @@ impl Fluid {
         cells: &CellList,
         kernel: &(impl Kernel + ?Sized),
         volume: &mut Vec<f64>,
+        fluid: &mut Vec<bool>,
         out: &mut FluidRates,
     ) {
         out.resize(parts.len());
         volume.resize(parts.len(), 0.0);
+        fluid.resize(parts.len(), false);
         volume
             .par_iter_mut()
+            .zip(fluid.par_iter_mut())
             .enumerate()
-            .for_each(|(i, v)| *v = parts.volume(i));
+            .for_each(|(i, (v, f))| {
+                *v = parts.volume(i);
+                *f = self.is_fluid(parts.phase[i]);
+            });
         let volume = &volume[..];
         if cells.runs_exact() && self.series_covers_support(cells.radius()) {
-            let mut dvol = std::mem::take(&mut out.diffusion_volume);
-            dvol.resize(parts.len(), 0.0);
-            dvol.par_iter_mut().enumerate().for_each(|(i, v)| {
-                *v = if self.is_fluid(parts.phase[i]) {
-                    volume[i]
-                } else {
-                    0.0
-                };
-            });
-            self.continuity_runs(parts, cells, kernel, volume, &dvol, &mut out.drho);
-            out.diffusion_volume = dvol;
+            self.continuity_runs(parts, cells, kernel, volume, fluid, &mut out.drho);
             return;
         }
         self.continuity_pairs(parts, cells, kernel, volume, &mut out.drho);
@@ -1007,7 +1008,7 @@ impl Fluid {
         cells: &CellList,
         kernel: &(impl Kernel + ?Sized),
         volume: &[f64],
-        dvol: &[f64],
+        fluid: &[bool],
         drho: &mut [f64],
     ) {
         let dh2 = 2.0 * self.delta * self.h * self.c0;
@@ -1021,7 +1022,7 @@ impl Fluid {
             vz: &parts.vz,
             rho: &parts.rho,
             volume,
-            dvol,
+            fluid,
         };
         let (vxs, vys, vzs, rhos) = (fields.vx, fields.vy, fields.vz, fields.rho);
         let gr = self.gravity;
@@ -1252,7 +1253,15 @@ mod tests {
         assert!(cells.runs_exact() && fluid.series_covers_support(cells.radius()));
         let mut volume = Vec::new();
         let mut rates = FluidRates::default();
-        fluid.continuity(&parts, &cells, &kernel, &mut volume, &mut rates);
+        let mut is_fluid = Vec::new();
+        fluid.continuity(
+            &parts,
+            &cells,
+            &kernel,
+            &mut volume,
+            &mut is_fluid,
+            &mut rates,
+        );
         let mut pairs = vec![0.0; parts.len()];
         fluid.continuity_pairs(&parts, &cells, &kernel, &volume, &mut pairs);
         let scale = pairs.iter().fold(0.0f64, |m, d| m.max(d.abs()));
@@ -1334,7 +1343,6 @@ mod tests {
                 drho: (0..n)
                     .map(|i| if i % 2 == 0 { -100.0 } else { 100.0 })
                     .collect(),
-                ..Default::default()
             };
             fluid.kick(&mut parts, &rates, 0.5);
             assert!(

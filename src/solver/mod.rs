@@ -587,7 +587,7 @@ impl Solver {
             + vec3s(&w.velocity)
             + f64s(&w.volume)
             + f64s(&w.viscosity)
-            + w.scratch_bytes()
+            + w.fluid.capacity()
             + vec3s(&self.fluid_rates.accel)
             + f64s(&self.fluid_rates.drho)
             + vec3s(&self.initial_positions)

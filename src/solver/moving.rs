@@ -139,6 +139,7 @@ impl Solver {
             &self.cells,
             k,
             &mut self.wall_state.volume,
+            &mut self.wall_state.fluid,
             &mut self.fluid_rates,
         ));
         self.profile.add(Pass::Continuity, t);
