@@ -276,6 +276,15 @@ fn a_moving_case_benches_after_advancing_with_a_profile_and_its_run_reports_sort
     assert_eq!(out.status.code(), Some(1));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("before the current time"), "{err}");
+    // No steps to time is refused by the parser (it printed rows of inf and NaN).
+    let out = tool()
+        .args(["bench", "--steps", "0"])
+        .arg(&case)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--steps") && err.contains('0'), "{err}");
     // A run of a moving case says how often its particles were re-sorted into cells.
     let text = std::fs::read_to_string(&case).unwrap();
     std::fs::write(&case, text.replace("end_time = 1.0", "end_time = 0.05")).unwrap();

@@ -128,8 +128,9 @@ enum Command {
     Bench {
         /// Case files (default: every .toml in benches/cases).
         cases: Vec<PathBuf>,
-        /// Steps timed per case and thread count (default: enough for about a second).
-        #[arg(long)]
+        /// Steps timed per case and thread count, at least 1 (default: enough for about a
+        /// second).
+        #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
         steps: Option<u64>,
         /// Advance each case to this simulation time [s] before timing (untimed): a moving
         /// case started from rest seldom re-sorts its particles in its first steps.
