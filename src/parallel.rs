@@ -21,6 +21,12 @@ pub fn lane_sum(acc: &[f64; LANES]) -> f64 {
 /// live)` for each whole chunk from `j`, the last one with only `live` lanes in the run (the
 /// lanes past its end read the next particles, to be switched off), and `tail(acc, lane, j)`
 /// one candidate at a time where a chunk would pass the arrays' end.
+///
+/// Used by the wall pass only: the closures must be inlined into the calling pass, which is
+/// compiled for the processor's vector units, and one the inliner leaves out of line is built
+/// for the baseline. Continuity's chunk loop put through this helper ran three times slower so
+/// (and as a macro 5 to 10 % slower, by layout), which is why the continuity, force and energy
+/// passes keep their own copies of this loop.
 #[inline(always)]
 pub fn over_run<A>(
     acc: &mut A,
