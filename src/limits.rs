@@ -142,6 +142,10 @@ pub const GRAVITY: Range = Range::closed(-1e6, 1e6, "m/s^2");
 /// well before this).
 pub const RPM: Range = Range::closed(-1e7, 1e7, "rpm");
 /// Mass flow through an inlet.
+/// Thermal acceleration `S` of a moving-fluid case (physics.md §7): the flow runs `h / S` of
+/// its own time per physical step `h`. Past 1e4 the solids' scaled steps are shorter than any
+/// acoustic step and the quasi-steady flow is out of reach of every real machine's `τ_s`.
+pub const THERMAL_ACCELERATION: Range = Range::closed(1.0, 1e4, "");
 pub const MASS_FLOW: Range = Range::closed(0.0, 1e6, "kg/s");
 /// Translation speed of a moving wall.
 pub const VELOCITY: Range = Range::closed(-1e5, 1e5, "m/s");

@@ -120,12 +120,38 @@ pub fn outer_surface(
     kernel: &(impl Kernel + ?Sized),
     phase: u16,
 ) -> Vec<(u32, f64)> {
+    colour_surface(parts, cells, kernel, phase, |_| true)
+}
+
+/// The whole boundary of a phase, free and wetted faces alike: [`outer_surface`] with the
+/// colour of the phase's own particles. Its weights sum to half the boundary's area.
+pub fn phase_boundary(
+    parts: &Particles,
+    cells: &CellList,
+    kernel: &(impl Kernel + ?Sized),
+    phase: u16,
+) -> Vec<(u32, f64)> {
+    colour_surface(parts, cells, kernel, phase, |j| parts.phase[j] == phase)
+}
+
+/// `(particle id, V_i |grad chi|_i)` over the particles of `phase` where the colour of the
+/// particles `coloured` selects has a gradient.
+fn colour_surface(
+    parts: &Particles,
+    cells: &CellList,
+    kernel: &(impl Kernel + ?Sized),
+    phase: u16,
+    coloured: impl Fn(usize) -> bool + Sync,
+) -> Vec<(u32, f64)> {
     let raw: Vec<(u32, f64, f64)> = (0..parts.len())
         .into_par_iter()
         .filter(|&i| parts.phase[i] == phase)
         .map(|i| {
             let mut g = [0.0; 3];
             cells.for_each_neighbour(parts, i, |j, d, r2| {
+                if !coloured(j) {
+                    return;
+                }
                 let s = parts.volume(j) * kernel.dw_dr_over_r(r2.sqrt());
                 for a in 0..3 {
                     g[a] += s * d[a];

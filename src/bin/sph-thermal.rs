@@ -367,6 +367,58 @@ fn check(path: &Path, iterations: usize) -> Result<()> {
                 }
             );
         }
+        let (bounds, thermal) = solver.step_bounds();
+        if let Some(b) = bounds {
+            let s = |x: f64| {
+                if x.is_finite() {
+                    format!("{x:.6e} s")
+                } else {
+                    "none".to_string()
+                }
+            };
+            say!(
+                "  step bounds: acoustic {}, viscous {}, body force {}, energy equation {}{}",
+                s(b.acoustic),
+                s(b.viscous),
+                s(b.body),
+                s(thermal),
+                if solver.wall_step().is_finite() {
+                    format!(
+                        " (the evolving walls' pairs among walls subcycled at {})",
+                        s(solver.wall_step())
+                    )
+                } else {
+                    String::new()
+                }
+            );
+        }
+    }
+    if let Some(ts) = solver.time_scales() {
+        let accel = solver.thermal_acceleration();
+        say!(
+            "thermal acceleration S = {} (simulation.thermal_acceleration; physics.md 7): the flow runs 1/S of each physical step, evolving walls carry cp / S",
+            sph_thermal::Num(accel)
+        );
+        say!("  flow: {}", ts.basis.describe(ts.flow));
+        for w in &ts.solids {
+            say!(
+                "  wall {:?}: tau_s = C / G = {:.4e} J/K / {:.4e} W/K = {:.4e} s (G: its {:.4e} {} boundary wetted at k_h / dx, or the pair terms now if larger, plus G_ext)",
+                w.name,
+                w.capacity,
+                w.conductance,
+                w.tau,
+                w.area,
+                if sim.dimension == 2 { "m" } else { "m^2" }
+            );
+        }
+        say!(
+            "  largest S with tau_s / S >= {} tau_f: {:.4}",
+            sph_thermal::solver::QUASI_STEADY_MARGIN,
+            ts.max_acceleration
+        );
+        if let Some(w) = ts.warning(accel) {
+            say!("warning: {w}");
+        }
     }
     say!(
         "memory: {:.1} MiB ({:.0} bytes per particle)",
@@ -390,6 +442,12 @@ fn run(path: &Path, output: Option<PathBuf>, quiet: bool) -> Result<()> {
     let out_dir = output.unwrap_or_else(|| case.output_dir());
     let (start, end) = (case.simulation.start_time, case.simulation.end_time);
     let mut solver = Solver::new(case)?;
+    if let Some(w) = solver
+        .time_scales()
+        .and_then(|ts| ts.warning(solver.thermal_acceleration()))
+    {
+        eprintln!("warning: {w}");
+    }
     let bar = if quiet {
         ProgressBar::hidden()
     } else {

@@ -153,6 +153,8 @@ pub struct SimulationFile {
     #[serde(default)]
     pub energy_every: Option<Spanned<EnergyEveryFile>>,
     #[serde(default)]
+    pub thermal_acceleration: Option<Spanned<f64>>,
+    #[serde(default)]
     pub enthalpy_reference: Option<Spanned<f64>>,
 }
 

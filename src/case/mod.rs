@@ -145,6 +145,10 @@ pub struct FluidParams {
     /// has moved [`AUTO_ENERGY_TRAVEL`] spacings since its last step (at most every
     /// `energy_every` = 1000 fluid steps, and within the energy equation's own bound).
     pub energy_auto: bool,
+    /// Thermal acceleration `S` (physics.md §7; 1: off): per physical step `h` the flow
+    /// advances `h / S` of its own time, evolving walls carry `cp / S`, and the fluid's bulk
+    /// energy is put back on its physical path. Time, rates and energies stay physical.
+    pub thermal_acceleration: f64,
 }
 
 /// How far (in spacings) the fastest fluid particle may move between two steps of the energy

@@ -465,6 +465,24 @@ pub(super) fn validate(
                 0.0,
             )?,
             negative_pressure: s.negative_pressure.as_ref().is_none_or(|b| *b.get_ref()),
+            thermal_acceleration: match &s.thermal_acceleration {
+                None => 1.0,
+                Some(v) => {
+                    let x = r.ranged(
+                        v,
+                        "simulation.thermal_acceleration",
+                        limits::THERMAL_ACCELERATION,
+                    )?;
+                    if x != 1.0 && !s.energy_transport {
+                        return Err(r.at(
+                            span(v),
+                            "simulation.thermal_acceleration",
+                            "is set but simulation.energy_transport is false: there is no heat to accelerate",
+                        ));
+                    }
+                    x
+                }
+            },
             energy_auto: matches!(
                 s.energy_every.as_ref().map(|e| e.get_ref()),
                 Some(super::file::EnergyEveryFile::Word(w)) if w == "auto"
@@ -539,6 +557,10 @@ pub(super) fn validate(
             (
                 "simulation.energy_every",
                 s.energy_every.as_ref().map(|g| g.span()),
+            ),
+            (
+                "simulation.thermal_acceleration",
+                s.thermal_acceleration.as_ref().map(|g| g.span()),
             ),
         ] {
             if present.is_some() {

@@ -8,7 +8,7 @@ use super::instance::FmuState;
 const MAGIC: &[u8; 8] = b"SPHTHERM";
 /// Bumped whenever [`FmuState`] or the framing changes shape (3: CRC-32 trailer, time kept
 /// relative to the start).
-pub const FORMAT_VERSION: u32 = 7;
+pub const FORMAT_VERSION: u32 = 8;
 
 pub fn serialize(guid: &str, state: &FmuState) -> Vec<u8> {
     let mut out = Vec::with_capacity(64 + 8 * state.inputs.len());

@@ -289,6 +289,9 @@ impl Instance {
             self.inputs[v.vr as usize] = match (v.causality, v.role) {
                 (Causality::Input, Role::WallHeatIn(_) | Role::WallGExt(_)) => 0.0,
                 (Causality::Input, Role::WallTExt(p)) => self.base_case.phases[p].temp_0,
+                (Causality::Parameter, Role::ThermalAcceleration) => {
+                    v.start.expect("the parameter starts from the case")
+                }
                 (
                     Causality::Input,
                     Role::WallRpm(_)
@@ -308,6 +311,7 @@ impl Instance {
         let rewound = match (self.solver.take(), &self.initial) {
             (Some(mut solver), Some(initial))
                 if self.built_with == self.materials
+                    && solver.thermal_acceleration() == self.thermal_acceleration()
                     && solver.case().simulation.start_time == self.start_time =>
             {
                 let ok = solver.restore(initial).is_ok() && self.apply_inputs(&mut solver).is_ok();
@@ -350,13 +354,31 @@ impl Instance {
             p.heat_cap = m.heat_cap;
             p.heat_cond = m.heat_cond;
         }
+        if let Some(f) = &mut case.simulation.fluid {
+            f.thermal_acceleration = self.thermal_acceleration();
+        }
         // Regions without their own initial temperature take the phase's temp_0 at generation.
         case
     }
 
+    /// The thermal acceleration as the parameter has it (1 for a case at rest, which has no
+    /// such parameter). It is kept with the inputs, by its value reference.
+    fn thermal_acceleration(&self) -> f64 {
+        self.variables
+            .iter()
+            .find(|v| v.role == Role::ThermalAcceleration)
+            .map_or(1.0, |v| self.inputs[v.vr as usize])
+    }
+
     /// The solver, (re)built when parameters changed since it was built.
     fn solver(&mut self) -> CallResult<&mut Solver> {
-        if self.solver.is_none() || self.built_with != self.materials {
+        if self.solver.is_none()
+            || self.built_with != self.materials
+            || self
+                .solver
+                .as_ref()
+                .is_some_and(|s| s.thermal_acceleration() != self.thermal_acceleration())
+        {
             let case = self.case_now();
             let mut solver = Solver::new(case)
                 .map_err(|e| CallError::failed(format!("cannot set up the case: {e}")))?;
@@ -371,6 +393,23 @@ impl Instance {
                     info.dt
                 ),
             );
+            if let Some(ts) = solver.time_scales() {
+                let s = solver.thermal_acceleration();
+                if let Some(w) = ts.warning(s) {
+                    self.log(fmi2Status::fmi2Warning, "logStatusWarning", &w);
+                } else if s != 1.0 {
+                    self.log(
+                        fmi2Status::fmi2OK,
+                        "logSolver",
+                        &format!(
+                            "thermal acceleration S = {}, within the quasi-steady limit {:.3} ({})",
+                            Num(s),
+                            ts.max_acceleration,
+                            ts.basis.describe(ts.flow)
+                        ),
+                    );
+                }
+            }
             self.initial = Some(solver.snapshot());
             self.apply_inputs(&mut solver)?;
             self.built_with = self.materials.clone();
@@ -511,15 +550,19 @@ impl Instance {
                 | Role::HoldT(_)
                 | Role::InletMdot(_)
                 | Role::InletT(_)
-                | Role::Param(..) => continue,
+                | Role::Param(..)
+                | Role::ThermalAcceleration => continue,
+                // Mass flows are the flow's: over h / S of its time (thermal acceleration).
                 Role::InletDelivered(k) => {
                     per_step(solver.inlet_flows()[k].mass, &|b| b.inlets[k].mass)
+                        * solver.thermal_acceleration()
                 }
                 Role::InletH(k) => {
                     per_step(solver.inlet_flows()[k].energy, &|b| b.inlets[k].energy)
                 }
                 Role::OutletMdot(k) => {
                     per_step(solver.outlet_flows()[k].mass, &|b| b.outlets[k].mass)
+                        * solver.thermal_acceleration()
                 }
                 Role::OutletH(k) => {
                     per_step(solver.outlet_flows()[k].energy, &|b| b.outlets[k].energy)
@@ -714,6 +757,7 @@ impl Instance {
                     }
                 }
                 (Causality::Input, Role::WallT(p)) => self.wall_temperature_input(*vr as usize, p),
+                (Causality::Parameter, Role::ThermalAcceleration) => self.inputs[*vr as usize],
                 (Causality::Input, _) => self.inputs[*vr as usize],
                 _ => self.outputs[*vr as usize],
             };
@@ -760,6 +804,7 @@ impl Instance {
         for (vr, &x) in vrs.iter().zip(values) {
             let v = self.variables[*vr as usize].clone();
             match v.role {
+                Role::ThermalAcceleration => self.inputs[*vr as usize] = x,
                 Role::Param(p, prop) => {
                     let m = &mut self.materials[p];
                     match prop {
@@ -990,6 +1035,9 @@ impl Instance {
                 Causality::Input => {
                     (input.is_nan() && matches!(v.role, Role::WallT(_)))
                         || v.role.accepted().contains(input)
+                }
+                Causality::Parameter if v.role == Role::ThermalAcceleration => {
+                    v.role.accepted().contains(input)
                 }
                 _ => input.is_nan(),
             };

@@ -174,7 +174,12 @@ fn write(w: &mut Writer<Vec<u8>>, case: &Case, case_text: &str, model_name: &str
         }
         w.write_event(Event::Start(start("ScalarVariable", &attrs)))?;
         let start_value = v.start.map(fmt_real);
-        let mut real: Vec<(&str, &str)> = vec![("unit", v.unit)];
+        // A dimensionless variable has no unit attribute.
+        let mut real: Vec<(&str, &str)> = if v.unit.is_empty() {
+            Vec::new()
+        } else {
+            vec![("unit", v.unit)]
+        };
         // Settable variables declare the range the FMU accepts; temperatures are absolute.
         let (min, max) = if v.causality == Causality::Output {
             (None, None)

@@ -72,6 +72,8 @@ pub enum Role {
     OutletH(usize),
     /// Mass of a fluid phase in the simulation (cases with inlets or outlets).
     FluidMass(usize),
+    /// The thermal acceleration `S` of a moving-fluid case (a parameter).
+    ThermalAcceleration,
 }
 
 impl Role {
@@ -91,6 +93,7 @@ impl Role {
             Role::Gravity(_) => limits::GRAVITY,
             Role::HoldT(_) | Role::InletT(_) => limits::TEMPERATURE,
             Role::InletMdot(_) => limits::MASS_FLOW,
+            Role::ThermalAcceleration => limits::THERMAL_ACCELERATION,
             Role::Param(_, Property::HeatCap) => limits::HEAT_CAP,
             Role::Param(_, Property::HeatCond) => limits::HEAT_COND,
             _ => limits::TEMPERATURE,
@@ -462,6 +465,20 @@ pub fn variables(case: &Case) -> Vec<Variable> {
                 );
             }
         }
+    }
+    // Last of all, so every other value reference of a moving case stays as it was.
+    if let (Some(f), true) = (&case.simulation.fluid, case.simulation.energy_transport) {
+        add(
+            "thermal_acceleration".into(),
+            "Thermal acceleration S: per communication step h the flow advances h / S of its \
+             own time and evolving walls carry cp / S (physics.md 7); time, rates and energies \
+             stay physical. 1: off"
+                .into(),
+            Parameter,
+            "",
+            Some(f.thermal_acceleration),
+            Role::ThermalAcceleration,
+        );
     }
     vars
 }

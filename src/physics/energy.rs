@@ -70,6 +70,29 @@ pub fn laplacian_scale(kernel: &(impl Kernel + ?Sized), dx: f64, dim: usize, eta
     -1.0 / m
 }
 
+/// `sum_j V_j (-F(r_j))` over a full lattice of spacing `dx` around a particle (volumes
+/// `dx^dim`): with `a_ij = 4 V_i V_j k_ij (-F) c`, a particle surrounded by neighbours of
+/// harmonic conductivity `k_ij` exchanges `4 V_i k_ij c` times this per kelvin of difference,
+/// the most its pairs can carry.
+pub fn lattice_pair_sum(kernel: &(impl Kernel + ?Sized), dx: f64, dim: usize, eta2: f64) -> f64 {
+    let n = (kernel.support() / dx).ceil() as i64 + 1;
+    let vol = dx.powi(dim as i32);
+    let kz = if dim == 3 { n } else { 0 };
+    let mut sum = 0.0;
+    for k in -kz..=kz {
+        for j in -n..=n {
+            for i in -n..=n {
+                let r2 = ((i * i + j * j + k * k) as f64) * dx * dx;
+                if r2 == 0.0 || r2 >= kernel.support().powi(2) {
+                    continue;
+                }
+                sum -= vol * pair_factor(kernel, r2, eta2);
+            }
+        }
+    }
+    sum
+}
+
 /// Fills `rate`, `cross` and `next = temp + dt rate` from `row(i) = (rate_i, cross_i)`, in
 /// parallel chunks of [`CHUNK`] particles; a case smaller than one chunk runs on the calling
 /// thread, so tiny cases (an FMU in a system model) pay no threading overhead.
@@ -334,6 +357,175 @@ impl Conduction {
     }
 }
 
+/// The pairs among walls around the evolving walls, for subcycling them within one energy
+/// step (thermal acceleration divides an evolving wall's heat capacity by `S`, so its own
+/// conduction step falls by `S` while the fluid's does not). Rows are the evolving wall
+/// particles; their neighbours are the wall particles around them (evolving or held). The
+/// pairs with fluid are not here: their flows are held over the energy step, as explicit
+/// terms.
+#[derive(Debug, Clone, Default)]
+pub struct SolidPairs {
+    rows: Vec<u32>,
+    offset: Vec<usize>,
+    neighbour: Vec<u32>,
+    coef: Vec<f64>,
+    /// Whether the pair joins two phases (its flow counts in the walls' heat flows).
+    crosses: Vec<bool>,
+    /// The pairs whose neighbour is held (its temperature fixed), by position in the list.
+    held: Vec<usize>,
+}
+
+impl SolidPairs {
+    /// The pairs of every evolving, non-fluid particle with the non-fluid particles around it.
+    pub fn build(
+        parts: &Particles,
+        cells: &CellList,
+        kernel: &(impl Kernel + ?Sized),
+        eta2: f64,
+        scale: f64,
+        is_fluid: impl Fn(u16) -> bool + Sync,
+    ) -> Self {
+        let rows: Vec<u32> = (0..parts.len())
+            .filter(|&i| parts.evolve[i] && !is_fluid(parts.phase[i]))
+            .map(|i| i as u32)
+            .collect();
+        let lists: Vec<Vec<(u32, f64, bool)>> = rows
+            .par_iter()
+            .map(|&i| {
+                let i = i as usize;
+                let mut row = Vec::new();
+                cells.for_each_neighbour(parts, i, |j, _, r2| {
+                    if is_fluid(parts.phase[j]) {
+                        return;
+                    }
+                    let a = pair_coefficient(parts, i, j, pair_factor(kernel, r2, eta2), scale);
+                    row.push((j as u32, a, parts.phase[j] != parts.phase[i]));
+                });
+                row
+            })
+            .collect();
+        let mut out = SolidPairs {
+            rows,
+            offset: vec![0],
+            ..SolidPairs::default()
+        };
+        for row in lists {
+            for (j, a, c) in row {
+                if !parts.evolve[j as usize] {
+                    out.held.push(out.neighbour.len());
+                }
+                out.neighbour.push(j);
+                out.coef.push(a);
+                out.crosses.push(c);
+            }
+            out.offset.push(out.neighbour.len());
+        }
+        out
+    }
+
+    /// Largest `sum_j a_ij g_i` over the rows [1/s], with `gain[i]` the heating rate per watt
+    /// of particle `i` (its speedup over its capacity): the subcycle's positivity bound.
+    pub fn max_row_rate(&self, gain: impl Fn(usize) -> f64 + Sync) -> f64 {
+        (0..self.rows.len())
+            .into_par_iter()
+            .map(|k| {
+                let s: f64 = self.coef[self.offset[k]..self.offset[k + 1]].iter().sum();
+                s * gain(self.rows[k] as usize)
+            })
+            .reduce(|| 0.0, f64::max)
+    }
+
+    /// `(all, cross-phase)` flows into row `k` from its wall neighbours at `temp` [W].
+    #[inline]
+    fn flows(&self, temp: &[f64], k: usize) -> (f64, f64) {
+        let ti = temp[self.rows[k] as usize];
+        let (mut all, mut cross) = (0.0, 0.0);
+        for p in self.offset[k]..self.offset[k + 1] {
+            let q = self.coef[p] * (temp[self.neighbour[p] as usize] - ti);
+            all += q;
+            if self.crosses[p] {
+                cross += q;
+            }
+        }
+        (all, cross)
+    }
+
+    /// Re-integrates the wall-wall part of an energy step of `dt` in `n` substeps. On entry
+    /// `rate`, `cross` and `next` hold the full sweep from `temp` (every pair explicit over
+    /// `dt`); on return the rows' `next` hold their temperatures with the wall-wall pairs
+    /// advanced in `n` forward-Euler substeps and the other pairs' flows (with fluid) and the
+    /// sources held, and `cross` (rows and the held walls they touch) the flows averaged over
+    /// the substeps, so the walls' energies stay what their temperatures gained.
+    #[allow(clippy::too_many_arguments)]
+    pub fn subcycle(
+        &self,
+        temp: &[f64],
+        gain: impl Fn(usize) -> f64 + Sync,
+        dt: f64,
+        n: usize,
+        rate: &[f64],
+        cross: &mut [f64],
+        next: &mut [f64],
+    ) {
+        let m = self.rows.len();
+        let h = dt / n as f64;
+        let mut work = temp.to_vec();
+        let first: Vec<(f64, f64)> = (0..m)
+            .into_par_iter()
+            .map(|k| self.flows(temp, k))
+            .collect();
+        // The rows' rates from everything but the wall-wall pairs (fluid pairs, sources).
+        let held_rate: Vec<f64> = (0..m)
+            .map(|k| {
+                let i = self.rows[k] as usize;
+                rate[i] - first[k].0 * gain(i)
+            })
+            .collect();
+        let mut sum_cross = vec![0.0; m];
+        let mut sum_held = vec![0.0; self.held.len()];
+        let mut flows = first.clone();
+        let row_of = |p: usize| self.offset.partition_point(|&o| o <= p) - 1;
+        let held_rows: Vec<usize> = self.held.iter().map(|&p| row_of(p)).collect();
+        for step in 0..n {
+            if step > 0 {
+                flows = (0..m)
+                    .into_par_iter()
+                    .map(|k| self.flows(&work, k))
+                    .collect();
+            }
+            for ((s, &p), &k) in sum_held.iter_mut().zip(&self.held).zip(&held_rows) {
+                // Into the held neighbour from the row: the pair's flow, seen from it.
+                let i = self.rows[k] as usize;
+                *s += self.coef[p] * (work[i] - work[self.neighbour[p] as usize]);
+            }
+            for k in 0..m {
+                sum_cross[k] += flows[k].1;
+                let i = self.rows[k] as usize;
+                work[i] += h * (held_rate[k] + flows[k].0 * gain(i));
+            }
+        }
+        let inv_n = 1.0 / n as f64;
+        for k in 0..m {
+            let i = self.rows[k] as usize;
+            next[i] = work[i];
+            cross[i] += sum_cross[k] * inv_n - first[k].1;
+        }
+        for ((s, &p), &k) in sum_held.iter().zip(&self.held).zip(&held_rows) {
+            let (i, j) = (self.rows[k] as usize, self.neighbour[p] as usize);
+            cross[j] += s * inv_n - self.coef[p] * (temp[i] - temp[j]);
+        }
+    }
+
+    pub fn bytes(&self) -> usize {
+        self.rows.capacity() * 4
+            + self.offset.capacity() * 8
+            + self.neighbour.capacity() * 4
+            + self.coef.capacity() * 8
+            + self.crosses.capacity()
+            + self.held.capacity() * 8
+    }
+}
+
 /// The pair sums' constants of the run-based flows: `eta^2`, the lattice correction and the
 /// squared radius.
 struct FlowConstants {
@@ -458,6 +650,9 @@ pub struct MovingConduction<'a, K: Kernel + ?Sized> {
     pub kernel: &'a K,
     pub eta2: f64,
     pub scale: f64,
+    /// Per phase, the factor on an evolving particle's heating rate: its heat capacity over
+    /// it (thermal acceleration's `S` for evolving walls; 1 otherwise, or empty for all 1).
+    pub speedup: &'a [f64],
 }
 
 impl<K: Kernel + ?Sized> MovingConduction<'_, K> {
@@ -532,6 +727,11 @@ impl<K: Kernel + ?Sized> MovingConduction<'_, K> {
     /// stored list would hold 12 bytes for each of some 200 pairs a particle in 3D, ten times
     /// what a moving particle otherwise needs, for one use at set-up).
     pub fn max_row_rate(&self) -> f64 {
+        self.max_row_rate_where(|_, _| true)
+    }
+
+    /// [`Self::max_row_rate`] over the pairs `keep` selects.
+    pub fn max_row_rate_where(&self, keep: impl Fn(usize, usize) -> bool + Sync) -> f64 {
         let p = self.parts;
         (0..p.len())
             .into_par_iter()
@@ -539,6 +739,9 @@ impl<K: Kernel + ?Sized> MovingConduction<'_, K> {
             .map(|i| {
                 let mut s = 0.0;
                 self.cells.for_each_neighbour(p, i, |j, _, r2| {
+                    if !keep(i, j) {
+                        return;
+                    }
                     s += pair_coefficient(
                         p,
                         i,
@@ -547,9 +750,15 @@ impl<K: Kernel + ?Sized> MovingConduction<'_, K> {
                         self.scale,
                     );
                 });
-                s * (1.0 / p.capacity(i))
+                s * (1.0 / p.capacity(i)) * self.speedup_of(p.phase[i])
             })
             .reduce(|| 0.0, f64::max)
+    }
+
+    /// The factor on the heating rate of a particle of `phase`.
+    #[inline]
+    fn speedup_of(&self, phase: u16) -> f64 {
+        self.speedup.get(phase as usize).copied().unwrap_or(1.0)
     }
 
     /// [`Conduction::sweep`] from the particles' temperatures.
@@ -565,7 +774,11 @@ impl<K: Kernel + ?Sized> MovingConduction<'_, K> {
         sweep_rows(&p.temp, dt, rate, cross, next, |i| {
             let (own, c) = self.flows(i);
             if p.evolve[i] {
-                ((c + own) / p.capacity(i) + source[p.phase[i] as usize], c)
+                let ph = p.phase[i];
+                (
+                    (c + own) / p.capacity(i) * self.speedup_of(ph) + source[ph as usize],
+                    c,
+                )
             } else {
                 (0.0, c)
             }
@@ -624,6 +837,7 @@ mod tests {
                 kernel: &k,
                 eta2,
                 scale: 1.1,
+                speedup: &[],
             };
             let a =
                 sweep(&|r, x, t| stored.sweep(&parts.temp, &parts.phase, &source, 0.1, r, x, t));

@@ -75,6 +75,23 @@ impl FluidRates {
     }
 }
 
+/// The moving fluid's stable-step bounds [s] (infinite where a bound does not apply).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepBounds {
+    /// `CFL h / (c0 + |v|max)`.
+    pub acoustic: f64,
+    /// `0.125 h^2 / nu_max`.
+    pub viscous: f64,
+    /// `0.25 sqrt(h / |a|max)`.
+    pub body: f64,
+}
+
+impl StepBounds {
+    pub fn min(&self) -> f64 {
+        self.acoustic.min(self.viscous).min(self.body)
+    }
+}
+
 #[derive(Debug, Clone)]
 pub struct Fluid {
     pub c0: f64,
@@ -691,6 +708,11 @@ impl Fluid {
     }
 
     pub fn time_step(&self, parts: &Particles, rates: &FluidRates) -> f64 {
+        self.step_bounds(parts, rates).min()
+    }
+
+    /// The acoustic, viscous and body-force bounds of [`Self::time_step`], each on its own.
+    pub fn step_bounds(&self, parts: &Particles, rates: &FluidRates) -> StepBounds {
         let n = parts.len();
         // Largest speed, acceleration and kinematic viscosity mu(T) / rho_0.
         let (vmax, amax, numax) = (0..n)
@@ -707,15 +729,20 @@ impl Fluid {
                 || (0.0, 0.0, 0.0),
                 |x, y| (x.0.max(y.0), x.1.max(y.1), x.2.max(y.2)),
             );
-        let mut dt = ACOUSTIC_CFL * self.h / (self.c0 + vmax);
-        if numax > 0.0 {
-            dt = dt.min(0.125 * self.h * self.h / numax);
-        }
         let a = amax.max(dot(self.gravity, self.gravity).sqrt());
-        if a > 0.0 {
-            dt = dt.min(0.25 * (self.h / a).sqrt());
+        StepBounds {
+            acoustic: ACOUSTIC_CFL * self.h / (self.c0 + vmax),
+            viscous: if numax > 0.0 {
+                0.125 * self.h * self.h / numax
+            } else {
+                f64::INFINITY
+            },
+            body: if a > 0.0 {
+                0.25 * (self.h / a).sqrt()
+            } else {
+                f64::INFINITY
+            },
         }
-        dt
     }
 
     /// Fluid pressures from the equation of state; wall pressures extrapolated from the fluid

@@ -123,6 +123,7 @@ impl Solver {
                 count += 1;
             }
         }
+        self.rebase_bulk();
         Ok(count)
     }
 
@@ -147,7 +148,7 @@ impl Solver {
             .sum();
         self.heat_source[pi] = watts;
         self.source_rate[pi] = if mass > 0.0 {
-            watts / (mass * phase.heat_cap)
+            watts / (mass * phase.heat_cap) * self.speedup[pi]
         } else {
             0.0
         };
@@ -219,7 +220,9 @@ impl Solver {
         let pi = self.phase_named(name)?;
         let spin = self.spins[pi].ok_or_else(|| SolverError::NotRotating(name.to_string()))?;
         let omega = rpm * std::f64::consts::TAU / 60.0;
-        let t = self.time();
+        // The wall turns on the flow's clock, which covers a physical ramp in ramp / S.
+        let t = self.flow_time();
+        let ramp = ramp / self.accel;
         let (angle, omega_now, _) = spin.at(t);
         self.spins[pi] = Some(if ramp > 0.0 {
             Spin {

@@ -20,6 +20,7 @@ use crate::physics::fluid::{Fluid, FluidRates, WallMotion, WallState};
 use crate::surface_map::SurfaceMap;
 use crate::Num;
 
+mod acceleration;
 mod inputs;
 mod monitoring;
 mod moving;
@@ -28,6 +29,7 @@ mod profile;
 mod snapshot;
 mod stepping;
 
+pub use acceleration::{Bulk, FlowBasis, SolidScale, TimeScales, QUASI_STEADY_MARGIN};
 pub use inputs::Spin;
 pub use monitoring::MapFrame;
 pub use open::{feed_refused, feed_speed, InletFlow, OutletFlow};
@@ -208,6 +210,16 @@ pub struct Solver {
     resort: bool,
     /// Time spent per pass.
     profile: Profile,
+    /// Thermal acceleration `S` (1: off), the flow's own clock since the start [s], and per
+    /// phase the bulk correction of a fluid (see `acceleration.rs`).
+    accel: f64,
+    flow_elapsed: f64,
+    bulk: Vec<Bulk>,
+    /// Per phase, the factor on the energy pass's heating rates (`S` for evolving walls).
+    speedup: Vec<f64>,
+    /// With thermal acceleration: the step the evolving walls' own pairs are subcycled at
+    /// within an energy step (infinite without acceleration).
+    wall_step: f64,
 }
 
 impl SolverError {
@@ -380,6 +392,15 @@ impl Solver {
             energy_pending: 0,
             energy_travel: 0.0,
             energy_steps: 0,
+            accel: case
+                .simulation
+                .fluid
+                .as_ref()
+                .map_or(1.0, |f| f.thermal_acceleration),
+            flow_elapsed: 0.0,
+            bulk: Vec::new(),
+            speedup: Vec::new(),
+            wall_step: f64::INFINITY,
             case,
         };
         s.spins = s
@@ -405,7 +426,7 @@ impl Solver {
                 }
                 s.initial_positions = x0;
             }
-            let t = s.time();
+            let t = s.flow_time();
             s.move_walls(t);
         }
         // After the walls are where their motion has them at the start time (which may be
@@ -427,6 +448,7 @@ impl Solver {
 
     /// (Re)builds everything derived from positions and materials.
     fn setup(&mut self) {
+        self.speedup = self.phase_speedups();
         let sim = &self.case.simulation;
         let h = sim.h();
         let eta2 = sim.eta2();
@@ -475,10 +497,16 @@ impl Solver {
         }
         self.temp_next = self.parts.temp.clone();
         let parts = &self.parts;
+        // In the flow's time: an accelerated wall's capacity is S times smaller.
+        let speedup = &self.speedup;
         self.diffusion_time = (0..parts.len())
             .into_par_iter()
             .filter(|&i| parts.evolve[i])
-            .map(|i| parts.rho[i] * parts.heat_cap[i] * h * h / parts.heat_cond[i])
+            .map(|i| {
+                parts.rho[i] * parts.heat_cap[i] * h * h
+                    / parts.heat_cond[i]
+                    / speedup[parts.phase[i] as usize]
+            })
             .reduce(|| f64::INFINITY, f64::min);
         let duration = sim.end_time - sim.start_time;
         // The materials' step, capped by the bound under which forward Euler keeps every new
@@ -498,6 +526,14 @@ impl Solver {
         } else {
             duration
         };
+        if self.accel > 1.0 && sim.energy_transport && self.is_moving() {
+            // The evolving walls' own pairs are subcycled: the energy step is bound by the
+            // rest (the fluid's pairs), and the walls' pairs by their own step.
+            let (energy, walls) = self.accelerated_bounds();
+            self.dt_max = energy.min(duration);
+            self.wall_step = walls;
+        }
+        self.reset_bulk();
         self.evaluate();
     }
 

@@ -137,9 +137,11 @@ impl Solver {
         Monitors {
             time: self.time(),
             thermal_energy: self.parts.thermal_energy(),
+            // With thermal acceleration, the bulk correction's debt is the fluid's too.
             stored_energy: self
                 .parts
-                .stored_energy(self.case.simulation.enthalpy_reference),
+                .stored_energy(self.case.simulation.enthalpy_reference)
+                + self.bulk_debt(),
             walls,
             fluids,
             holds: self

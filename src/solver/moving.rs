@@ -184,7 +184,7 @@ impl Solver {
         if self.exchange_open() {
             self.resort = true;
         }
-        self.move_walls(self.case.simulation.start_time + (self.elapsed + dt));
+        self.move_walls(self.case.simulation.start_time + (self.flow_elapsed + dt));
         self.profile.add(Pass::Integrate, t);
         self.rebuild_neighbours();
         self.fluid_forces();

@@ -267,7 +267,8 @@ impl Solver {
             let t_in = flow.temperature;
             let v = self.parts.velocity(i);
             let j = push_buffer(&self.case, &mut self.parts, k, at, t_in);
-            self.inlet_flows[k].energy += self.parts.capacity(j) * (t_in - t_ref);
+            // Energies count physical time (S times the flow's; see acceleration.rs).
+            self.inlet_flows[k].energy += self.parts.capacity(j) * (t_in - t_ref) * self.accel;
             [self.parts.vx[j], self.parts.vy[j], self.parts.vz[j]] = v;
             changed = true;
         }
@@ -293,7 +294,7 @@ impl Solver {
                 flow.mass += m;
                 flow.particles += 1;
                 flow.mass_temp += m * t;
-                flow.energy += m * p.heat_cap[i] * (t - t_ref);
+                flow.energy += m * p.heat_cap[i] * (t - t_ref) * self.accel;
                 self.parts.swap_remove(i);
                 changed = true;
             }

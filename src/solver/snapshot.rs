@@ -61,6 +61,10 @@ pub struct Snapshot {
     /// Per inlet: its setting and what it has delivered; per outlet: what has left.
     pub inlets: Vec<super::InletFlow>,
     pub outlets: Vec<super::OutletFlow>,
+    /// The flow's own time since the start [s] (the physical time over the thermal
+    /// acceleration) and, per phase, the bulk correction of a fluid.
+    pub flow_elapsed: f64,
+    pub bulk: Vec<super::Bulk>,
 }
 
 impl Solver {
@@ -107,6 +111,8 @@ impl Solver {
                 .collect(),
             inlets: self.inlet_flows.clone(),
             outlets: self.outlet_flows.clone(),
+            flow_elapsed: self.flow_elapsed,
+            bulk: self.bulk.clone(),
         }
     }
 
@@ -151,6 +157,28 @@ impl Solver {
         }
         if !(s.elapsed.is_finite() && s.elapsed >= 0.0) {
             return bad(format!("time since the start {} s", Num(s.elapsed)));
+        }
+        if !(s.flow_elapsed.is_finite()
+            && s.flow_elapsed >= 0.0
+            && s.flow_elapsed <= s.elapsed * (1.0 + 1e-12))
+            || (self.accel == 1.0 && s.flow_elapsed != s.elapsed)
+        {
+            return bad(format!(
+                "flow time {} s for {} s of physical time at a thermal acceleration of {}",
+                Num(s.flow_elapsed),
+                Num(s.elapsed),
+                Num(self.accel)
+            ));
+        }
+        if s.bulk.len() != self.bulk.len()
+            || s.bulk.iter().any(|b| {
+                ![b.reference, b.debt, b.loss_rate, b.held_share]
+                    .iter()
+                    .all(|x| x.is_finite())
+            })
+            || (self.accel == 1.0 && s.bulk.iter().any(|b| b.debt != 0.0))
+        {
+            return bad("a bulk correction of another case, or not finite".into());
         }
         if let Some((i, t)) = s
             .temp
@@ -402,6 +430,8 @@ impl Solver {
             self.resort = false;
         }
         self.elapsed = s.elapsed;
+        self.flow_elapsed = s.flow_elapsed;
+        self.bulk.clone_from(&s.bulk);
         self.steps = s.steps;
         // Snapshots are taken with the energy equation up to date; a run that failed half
         // way may have left some of its time pending.

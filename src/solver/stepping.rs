@@ -21,7 +21,9 @@ impl Solver {
     /// temperatures meanwhile, so convection is not deferred, only the exchange).
     pub(super) fn step_deferring(&mut self, dt: f64, defer: bool) {
         self.move_fluid(dt);
-        self.elapsed += dt;
+        // `dt` is the flow's time; the physical time advances S times as far.
+        self.elapsed += dt * self.accel;
+        self.flow_elapsed += dt;
         self.steps += 1;
         if self.case.simulation.energy_transport {
             self.energy_lag += dt;
@@ -65,7 +67,12 @@ impl Solver {
         (self.energy_lag, self.energy_pending, self.energy_travel) = (0.0, 0, 0.0);
         self.energy_steps += 1;
         self.conduction_sweep(dt);
-        self.accumulate_maps(dt);
+        if dt > self.wall_step {
+            self.subcycle_walls(dt);
+        }
+        // Energies count physical time: S times the flow's `dt` (1 without acceleration).
+        let s = self.accel;
+        self.accumulate_maps(dt * s);
         self.robin_exchange(dt);
         self.hold_temperatures();
         // Wall energy from the same pair terms and temperatures as the update, so the
@@ -78,16 +85,17 @@ impl Solver {
             for (c, &ph) in self.cross.iter().zip(&self.parts.phase) {
                 self.phase_cross[ph as usize] += c;
             }
-            for (k, s) in self.surfaces.iter().enumerate() {
-                self.wall_energy[k] -= self.phase_cross[s.phase as usize] * dt;
+            for (k, w) in self.surfaces.iter().enumerate() {
+                self.wall_energy[k] -= self.phase_cross[w.phase as usize] * (dt * s);
             }
         } else {
-            for (k, s) in self.surfaces.iter().enumerate() {
-                let q: f64 = s.interface.iter().map(|&j| self.cross[j as usize]).sum();
+            for (k, w) in self.surfaces.iter().enumerate() {
+                let q: f64 = w.interface.iter().map(|&j| self.cross[j as usize]).sum();
                 self.wall_energy[k] -= q * dt;
             }
         }
         std::mem::swap(&mut self.parts.temp, &mut self.temp_next);
+        self.correct_bulk(dt);
         self.profile.add(Pass::Energy, t);
     }
 
@@ -109,7 +117,8 @@ impl Solver {
                 continue;
             }
             let c = p.capacity(i);
-            let a = g * w / c;
+            // The rate on the accelerated capacity c / S; the energy on the physical one.
+            let a = g * w / c * self.speedup[ph];
             let t_star = self.temp_next[i];
             let t = (t_star + dt * a * self.robin_t[ph]) / (1.0 + dt * a);
             self.temp_next[i] = t;
@@ -134,7 +143,7 @@ impl Solver {
                 heat += p.capacity(i) * (self.hold_temp[k] - self.temp_next[i]);
                 self.temp_next[i] = self.hold_temp[k];
             }
-            self.hold_energy[k] += heat;
+            self.hold_energy[k] += heat * self.accel;
         }
     }
 
@@ -161,6 +170,7 @@ impl Solver {
                 kernel: k,
                 eta2,
                 scale,
+                speedup: &self.speedup,
             }
             .sweep(&self.source_rate, dt, &mut rate, &mut cross, &mut next));
             (self.parts.temp_rate, self.cross, self.temp_next) = (rate, cross, next);
@@ -185,6 +195,7 @@ impl Solver {
             kernel: &self.kernel,
             eta2: self.case.simulation.eta2(),
             scale: self.scale,
+            speedup: &self.speedup,
         }
     }
 
@@ -288,18 +299,22 @@ impl Solver {
         };
         if self.fluid.is_some() {
             // The fluid's bounds change with the flow: choose each step anew, in equal parts
-            // of what is left so the last one lands on the target.
+            // of what is left so the last one lands on the target. Steps are the flow's: with
+            // thermal acceleration the flow covers span / S.
+            let flow_goal = self.flow_goal(goal);
+            let flow_span = flow_goal - self.flow_elapsed;
             let first = self.next_step();
-            let needed = (span / first).ceil();
+            let needed = (flow_span / first).ceil();
             if needed.is_nan() || needed > limit as f64 {
                 return Err(too_many(first, needed));
             }
+            self.estimate_bulk_losses();
             let mut steps = 0;
-            while goal - self.elapsed > 0.0 {
-                let left = goal - self.elapsed;
+            while flow_goal - self.flow_elapsed > 0.0 {
+                let left = flow_goal - self.flow_elapsed;
                 let n = (left / self.next_step()).ceil().max(1.0);
                 let dt = if n <= 1.0 { left } else { left / n };
-                if steps >= limit || self.elapsed + dt == self.elapsed {
+                if steps >= limit || self.flow_elapsed + dt == self.flow_elapsed {
                     return Err(SolverError::StepCollapsed {
                         time: self.time(),
                         dt,
@@ -312,6 +327,7 @@ impl Solver {
             }
             self.catch_up_energy();
             self.elapsed = goal;
+            self.flow_elapsed = flow_goal;
             return Ok(steps);
         }
         let needed = (span / self.dt_max).ceil().max(1.0);
@@ -324,6 +340,7 @@ impl Solver {
             self.step(dt);
         }
         self.elapsed = goal;
+        self.flow_elapsed = goal;
         // Conduction keeps a maximum principle; this catches what reaches it from outside.
         self.check_health()?;
         Ok(n)
@@ -369,6 +386,7 @@ impl Solver {
             }
             return self.check_health();
         }
+        self.estimate_bulk_losses();
         for _ in 0..n {
             let dt = self.next_step();
             self.moving_step(dt)?;

@@ -1,0 +1,516 @@
+//! Thermal acceleration (physics.md §7), kept in one place: the flow advances `h / S` of its
+//! own time per physical step `h`, evolving walls carry `cp / S` (the factor the energy pass
+//! takes per phase), and the fluid's bulk energy is put back on its physical path.
+//!
+//! The bulk correction. Over a step of the flow the walls change by their physical amount
+//! (their capacity is `S` times smaller), but the fluid, which keeps its own `cp`, gains only
+//! `1 / S` of what it would in physical time. The missing `(S - 1)` times its net gain (walls,
+//! regions, inflow less outflow: measured as the change of `sum m cp (T - T_ref)` over the
+//! phase since the last correction) goes into a debt, and the debt is paid out to the fluid,
+//! spread by `m cp`. Paying all of it at once is forward Euler on the fluid's mean with its
+//! capacity divided by `S`: unstable wherever the fluid relaxes toward its walls within `S`
+//! energy steps (a thin film). So each energy step pays the fraction `beta` of the debt that
+//! keeps the loop (pay, lose to the walls, owe `S - 1` times the loss) stable with a margin of
+//! 2: with `f` the fraction of a uniform shift the fluid loses in one step (its conductance
+//! to the other phases, outflow and held regions, over its capacity), the loop's determinant
+//! `1 - f - beta + S f beta` stays within `(f + beta) / 2` of one for
+//! `beta = min(1, f / (2 S f - 1))`. A bath (`f` tiny) is paid at once; a film, whose mean
+//! follows its walls anyway, slowly. Nothing is lost: the debt is part of the stored energy,
+//! so the budget closes to round-off in physical time.
+
+use super::Solver;
+use crate::case::PhaseKind;
+
+/// The bulk correction of one fluid phase.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Bulk {
+    /// `sum m cp (T - T_ref)` of the phase right after the last correction [J].
+    pub reference: f64,
+    /// Energy owed to the phase and not yet paid out [J].
+    pub debt: f64,
+    /// Fraction of a uniform shift of the phase's temperature that it loses per second of
+    /// flow time (conductance to other phases and outflow over its capacity) [1/s], and per
+    /// energy step to its held regions. Estimated at the start of each call.
+    pub loss_rate: f64,
+    pub held_share: f64,
+}
+
+impl Solver {
+    /// The thermal acceleration `S` (1: off).
+    pub fn thermal_acceleration(&self) -> f64 {
+        self.accel
+    }
+
+    /// The step the evolving walls' pairs among walls are subcycled at within an energy step
+    /// [s] (infinite without thermal acceleration: they take the energy step).
+    pub fn wall_step(&self) -> f64 {
+        self.wall_step
+    }
+
+    /// The flow's own time since the start [s]: the physical time over `S` (the same as
+    /// [`Self::elapsed`] without acceleration). Walls move and spin on this clock.
+    pub fn flow_elapsed(&self) -> f64 {
+        self.flow_elapsed
+    }
+
+    /// The flow's clock as an absolute time (the case's start time plus the flow's time).
+    pub(super) fn flow_time(&self) -> f64 {
+        self.case.simulation.start_time + self.flow_elapsed
+    }
+
+    /// The flow time a call that ends at physical `goal` (since the start) ends at.
+    pub(super) fn flow_goal(&self, goal: f64) -> f64 {
+        if self.accel == 1.0 {
+            goal
+        } else {
+            self.flow_elapsed + (goal - self.elapsed) / self.accel
+        }
+    }
+
+    /// Per phase, the factor the energy pass multiplies its heating rates by: `S` for evolving
+    /// walls (their heat capacity over `S`), 1 for the rest.
+    pub(super) fn phase_speedups(&self) -> Vec<f64> {
+        self.case
+            .phases
+            .iter()
+            .map(|p| {
+                if p.kind.is_wall() && p.evolve_temp {
+                    self.accel
+                } else {
+                    1.0
+                }
+            })
+            .collect()
+    }
+
+    /// Energy owed to the fluid by the bulk correction and not yet paid out [J] (0 without
+    /// acceleration): part of the stored energy.
+    pub fn bulk_debt(&self) -> f64 {
+        self.bulk.iter().map(|b| b.debt).sum()
+    }
+
+    /// `sum m cp (T - T_ref)` of each fluid phase, summed in particle order (the correction
+    /// feeds back into the run, so its sums must not depend on the thread count).
+    fn fluid_energies(&self) -> Vec<f64> {
+        let t_ref = self.case.simulation.enthalpy_reference;
+        let p = &self.parts;
+        let mut e = vec![0.0; self.case.phases.len()];
+        for i in 0..p.len() {
+            e[p.phase[i] as usize] += p.capacity(i) * (p.temp[i] - t_ref);
+        }
+        e
+    }
+
+    /// Starts the bulk bookkeeping from the current temperatures (set-up, parameter change).
+    pub(super) fn reset_bulk(&mut self) {
+        let e = self.fluid_energies();
+        self.bulk = (0..self.case.phases.len())
+            .map(|pi| Bulk {
+                reference: e[pi],
+                ..Bulk::default()
+            })
+            .collect();
+    }
+
+    /// The bounds of an accelerated case [s]: the energy step's without the evolving walls'
+    /// pairs among walls (their capacity over `S` makes them the stiff part), and those pairs'
+    /// own step, each the smaller of `dt_factor rho cp h^2 / k` and the positivity bound.
+    pub(super) fn accelerated_bounds(&self) -> (f64, f64) {
+        let sim = &self.case.simulation;
+        let h = sim.h();
+        let p = &self.parts;
+        let fluid = self.fluid.as_ref().expect("a moving case");
+        let wet = |i: usize| fluid.is_fluid(p.phase[i]);
+        let diffusion = |want_fluid: bool| {
+            (0..p.len())
+                .filter(|&i| p.evolve[i] && wet(i) == want_fluid)
+                .map(|i| {
+                    p.rho[i] * p.heat_cap[i] * h * h
+                        / p.heat_cond[i]
+                        / self.speedup[p.phase[i] as usize]
+                })
+                .fold(f64::INFINITY, f64::min)
+        };
+        let bound = |diffusion: f64, rate: f64| {
+            let cap = if rate > 0.0 {
+                1.0 / rate
+            } else {
+                f64::INFINITY
+            };
+            (sim.dt_factor * diffusion).min(cap)
+        };
+        // The walls' pairs with fluid are held over the energy step, and a wall particle may
+        // be wetted all round later (a jet reaching it): bounded by a full lattice of fluid.
+        let k_fluid = self
+            .case
+            .phases
+            .iter()
+            .filter(|ph| ph.kind == PhaseKind::Fluid)
+            .map(|ph| ph.heat_cond)
+            .fold(0.0, f64::max);
+        let lattice = crate::kernel::with_kernel!(&self.kernel, k => crate::physics::energy::lattice_pair_sum(
+            k,
+            sim.dx,
+            sim.dimension,
+            sim.eta2(),
+        ));
+        let wetted = (0..p.len())
+            .filter(|&i| p.evolve[i] && !wet(i))
+            .map(|i| {
+                let k_i = p.heat_cond[i];
+                let k_ij = k_i * k_fluid / (k_i + k_fluid);
+                4.0 * (p.mass[i] / p.rho[i]) * k_ij * self.scale * lattice * self.wall_gain(i)
+            })
+            .fold(0.0, f64::max);
+        let rest = self
+            .moving_conduction()
+            .max_row_rate_where(|i, j| wet(i) || wet(j))
+            .max(wetted);
+        let walls = self.wall_pairs().max_row_rate(|i| self.wall_gain(i));
+        (bound(diffusion(true), rest), bound(diffusion(false), walls))
+    }
+
+    /// The pairs among walls around the evolving walls, at the current positions.
+    fn wall_pairs(&self) -> crate::physics::energy::SolidPairs {
+        let fluid = self.fluid.as_ref().expect("a moving case");
+        crate::kernel::with_kernel!(&self.kernel, k => crate::physics::energy::SolidPairs::build(
+            &self.parts,
+            &self.cells,
+            k,
+            self.case.simulation.eta2(),
+            self.scale,
+            |ph| fluid.is_fluid(ph),
+        ))
+    }
+
+    /// Heating rate per watt of particle `i` in the flow's time [K/J]: its speedup over its
+    /// capacity.
+    fn wall_gain(&self, i: usize) -> f64 {
+        self.speedup[self.parts.phase[i] as usize] / self.parts.capacity(i)
+    }
+
+    /// The evolving walls' pairs among walls over an energy step of `dt`, in equal substeps no
+    /// longer than their own bound (the pairs with fluid held over the step).
+    pub(super) fn subcycle_walls(&mut self, dt: f64) {
+        let n = (dt / self.wall_step).ceil().max(1.0) as usize;
+        let pairs = self.wall_pairs();
+        let mut cross = std::mem::take(&mut self.cross);
+        let mut next = std::mem::take(&mut self.temp_next);
+        pairs.subcycle(
+            &self.parts.temp,
+            |i| self.wall_gain(i),
+            dt,
+            n,
+            &self.parts.temp_rate,
+            &mut cross,
+            &mut next,
+        );
+        (self.cross, self.temp_next) = (cross, next);
+    }
+
+    /// Takes the fluid's temperatures as they are now as the bulk correction's reference (after
+    /// they were set from outside, which is no gain of the flow's).
+    pub(super) fn rebase_bulk(&mut self) {
+        let e = self.fluid_energies();
+        for (b, e) in self.bulk.iter_mut().zip(e) {
+            b.reference = e;
+        }
+    }
+
+    /// Estimates how fast each fluid phase loses a uniform shift of its temperature (its
+    /// conductance to the other phases, the outflow's `mdot cp`, its held regions), which sets
+    /// how fast the bulk correction may pay out. Called at the start of each call that advances.
+    pub(super) fn estimate_bulk_losses(&mut self) {
+        if self.accel == 1.0 {
+            return;
+        }
+        let n = self.case.phases.len();
+        let (mut conductance, mut capacity, mut held) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        let dim = self.case.simulation.dimension;
+        {
+            let p = &self.parts;
+            let moving = self.moving_conduction();
+            for i in 0..p.len() {
+                let ph = p.phase[i] as usize;
+                if self.case.phases[ph].kind != PhaseKind::Fluid {
+                    continue;
+                }
+                capacity[ph] += p.capacity(i);
+                conductance[ph] += moving.cross_exchange(i).1;
+                if self.case.temperature_regions.iter().any(|r| {
+                    r.phase == ph && crate::geometry::contains(&r.shape, p.position(i), dim)
+                }) {
+                    held[ph] += p.capacity(i);
+                }
+            }
+        }
+        let feed: Vec<f64> = (0..n)
+            .map(|ph| {
+                self.case
+                    .inlets
+                    .iter()
+                    .zip(&self.inlet_flows)
+                    .filter(|(inlet, _)| inlet.phase == ph)
+                    .map(|(_, f)| f.mass_flow * self.case.phases[ph].heat_cap)
+                    .sum::<f64>()
+            })
+            .collect();
+        for ph in 0..n {
+            let b = &mut self.bulk[ph];
+            if capacity[ph] > 0.0 {
+                b.loss_rate = (conductance[ph] + feed[ph]) / capacity[ph];
+                b.held_share = held[ph] / capacity[ph];
+            } else {
+                (b.loss_rate, b.held_share) = (0.0, 0.0);
+            }
+        }
+    }
+
+    /// The bulk correction after an energy step of flow time `dt` (on the temperatures of the
+    /// step, `parts.temp`): the debt takes `S - 1` times each fluid phase's gain since the
+    /// last correction, and the stable fraction of it is paid out by `m cp` over the phase's
+    /// particles outside inlet buffers.
+    pub(super) fn correct_bulk(&mut self, dt: f64) {
+        if self.accel == 1.0 {
+            return;
+        }
+        let s = self.accel;
+        let now = self.fluid_energies();
+        let p = &mut self.parts;
+        let mut capacity = vec![0.0; self.bulk.len()];
+        for i in 0..p.len() {
+            if p.buffer[i] == 0 {
+                capacity[p.phase[i] as usize] += p.capacity(i);
+            }
+        }
+        let mut shift = vec![0.0; self.bulk.len()];
+        for (ph, b) in self.bulk.iter_mut().enumerate() {
+            if self.case.phases[ph].kind != PhaseKind::Fluid {
+                continue;
+            }
+            b.debt += (s - 1.0) * (now[ph] - b.reference);
+            let f = (b.loss_rate * dt + b.held_share).min(1.0);
+            let beta = if 2.0 * s * f > 1.0 {
+                (f / (2.0 * s * f - 1.0)).min(1.0)
+            } else {
+                1.0
+            };
+            if capacity[ph] > 0.0 {
+                shift[ph] = beta * b.debt / capacity[ph];
+            }
+        }
+        for i in 0..p.len() {
+            let d = shift[p.phase[i] as usize];
+            if d != 0.0 && p.buffer[i] == 0 {
+                p.temp[i] += d;
+            }
+        }
+        // What the particles took is what leaves the debt (the payment as it landed, so the
+        // fluid's energy plus the debt moves by exactly S times the gain).
+        let after = self.fluid_energies();
+        for ((b, e), e0) in self.bulk.iter_mut().zip(after).zip(now) {
+            b.debt -= e - e0;
+            b.reference = e;
+        }
+    }
+}
+
+/// How a moving case's flow time scale `τ_f` was estimated.
+#[derive(Debug, Clone, PartialEq)]
+pub enum FlowBasis {
+    /// Fluid mass in the model over the inlets' mass flow.
+    Residence { mass: f64, mass_flow: f64 },
+    /// One revolution of the slowest-turning rotating wall (by name).
+    Revolution { wall: String, rpm: f64 },
+    /// The domain's largest extent over the reference velocity `c0 / 10` (no inlet feeds and
+    /// nothing turns).
+    Transit { length: f64, speed: f64 },
+}
+
+/// An evolving wall's time scale `τ_s = C / G`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SolidScale {
+    pub name: String,
+    /// Heat capacity `sum m cp` [J/K] (2D: per metre).
+    pub capacity: f64,
+    /// Conductance to everything else [W/K]: the larger of the pair terms to the particles of
+    /// other phases at the current positions and the whole boundary wetted at the
+    /// resolution's heat-transfer coefficient `k_h / dx` (`k_h` the harmonic mean of the wall's
+    /// and the best-conducting fluid's conductivities: the first fluid layer at the bulk
+    /// temperature), plus the Robin interface's `G_ext` as set.
+    pub conductance: f64,
+    /// The boundary's area [m^2; 2D: m per metre].
+    pub area: f64,
+    pub tau: f64,
+}
+
+/// The time scales that bound the thermal acceleration (physics.md §7): quasi-steady flow
+/// needs `τ_s / S >= 10 τ_f` for every evolving wall.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TimeScales {
+    pub flow: f64,
+    pub basis: FlowBasis,
+    pub solids: Vec<SolidScale>,
+    /// The largest `S` with `min τ_s / S >= 10 τ_f` (at least 1; infinite without an evolving
+    /// wall that exchanges heat).
+    pub max_acceleration: f64,
+}
+
+/// The factor between `τ_s / S` and `τ_f` that keeps the flow quasi-steady.
+pub const QUASI_STEADY_MARGIN: f64 = 10.0;
+
+impl TimeScales {
+    /// A warning when the acceleration `s` is past [`Self::max_acceleration`], naming both
+    /// times.
+    pub fn warning(&self, s: f64) -> Option<String> {
+        if s <= self.max_acceleration {
+            return None;
+        }
+        let worst = self.solids.iter().min_by(|a, b| a.tau.total_cmp(&b.tau))?;
+        Some(format!(
+            "thermal_acceleration = {} is past the quasi-steady limit {:.3}: wall {:?} has \
+             tau_s = {:.4e} s, so tau_s / S = {:.4e} s against {QUASI_STEADY_MARGIN} x tau_f = \
+             {:.4e} s ({}); the flow no longer settles within the walls' change and its heat \
+             flows lag (run with S <= {:.3}, or read the results as such)",
+            crate::Num(s),
+            self.max_acceleration,
+            worst.name,
+            worst.tau,
+            worst.tau / s,
+            QUASI_STEADY_MARGIN * self.flow,
+            self.basis.describe(self.flow),
+            self.max_acceleration
+        ))
+    }
+}
+
+impl FlowBasis {
+    /// How `τ_f` = `flow` was estimated, in words.
+    pub fn describe(&self, flow: f64) -> String {
+        match self {
+            FlowBasis::Residence { mass, mass_flow } => format!(
+                "tau_f = {flow:.4e} s: residence, {mass:.4e} kg of fluid over {mass_flow:.4e} kg/s fed"
+            ),
+            FlowBasis::Revolution { wall, rpm } => format!(
+                "tau_f = {flow:.4e} s: one revolution of {wall:?} at {} rpm",
+                crate::Num(*rpm)
+            ),
+            FlowBasis::Transit { length, speed } => format!(
+                "tau_f = {flow:.4e} s: transit of {length:.4e} m at the reference velocity \
+                 {speed:.4e} m/s"
+            ),
+        }
+    }
+}
+
+impl Solver {
+    /// The flow's and the evolving walls' time scales at the current state (a moving case
+    /// with the energy equation; `None` otherwise).
+    pub fn time_scales(&self) -> Option<TimeScales> {
+        let fluid = self.fluid.as_ref()?;
+        if !self.case.simulation.energy_transport {
+            return None;
+        }
+        let p = &self.parts;
+        let fed: f64 = self.inlet_flows.iter().map(|f| f.mass_flow).sum();
+        let fluid_mass: f64 = (0..p.len())
+            .filter(|&i| fluid.is_fluid(p.phase[i]))
+            .map(|i| p.mass[i])
+            .sum();
+        let slowest_turn = self
+            .spins
+            .iter()
+            .enumerate()
+            .filter_map(|(pi, s)| s.map(|s| (pi, s.target().abs())))
+            .filter(|(_, w)| *w > 0.0)
+            .min_by(|a, b| a.1.total_cmp(&b.1));
+        let mut candidates = Vec::new();
+        if fed > 0.0 {
+            candidates.push((
+                fluid_mass / fed,
+                FlowBasis::Residence {
+                    mass: fluid_mass,
+                    mass_flow: fed,
+                },
+            ));
+        }
+        if let Some((pi, w)) = slowest_turn {
+            candidates.push((
+                std::f64::consts::TAU / w,
+                FlowBasis::Revolution {
+                    wall: self.case.phases[pi].name.clone(),
+                    rpm: w * 60.0 / std::f64::consts::TAU,
+                },
+            ));
+        }
+        if candidates.is_empty() {
+            let d = &self.case.domain;
+            let length = (0..self.case.simulation.dimension)
+                .map(|a| d.length(a))
+                .fold(0.0, f64::max);
+            let speed = 0.1 * fluid.c0;
+            candidates.push((length / speed, FlowBasis::Transit { length, speed }));
+        }
+        let (flow, basis) = candidates
+            .into_iter()
+            .max_by(|a, b| a.0.total_cmp(&b.0))
+            .expect("one candidate at least");
+        let moving = self.moving_conduction();
+        let k_fluid = self
+            .case
+            .phases
+            .iter()
+            .filter(|ph| ph.kind == PhaseKind::Fluid)
+            .map(|ph| ph.heat_cond)
+            .fold(0.0, f64::max);
+        let mut solids = Vec::new();
+        for (pi, ph) in self.case.phases.iter().enumerate() {
+            if !(ph.kind.is_wall() && ph.evolve_temp) {
+                continue;
+            }
+            let (mut capacity, mut pairs) = (0.0, 0.0);
+            for i in (0..p.len()).filter(|&i| p.phase[i] as usize == pi) {
+                capacity += p.capacity(i);
+                pairs += moving.cross_exchange(i).1;
+            }
+            let area = 2.0
+                * crate::monitors::phase_boundary(p, &self.cells, &self.kernel, pi as u16)
+                    .iter()
+                    .map(|w| w.1)
+                    .sum::<f64>();
+            let k_h = 2.0 * ph.heat_cond * k_fluid / (ph.heat_cond + k_fluid);
+            let wetted = area * k_h / self.case.simulation.dx;
+            let conductance = pairs.max(wetted) + self.robin_g[pi];
+            solids.push(SolidScale {
+                name: ph.name.clone(),
+                capacity,
+                conductance,
+                area,
+                tau: capacity / conductance,
+            });
+        }
+        let tau_min = solids
+            .iter()
+            .map(|s| s.tau)
+            .filter(|t| t.is_finite())
+            .fold(f64::INFINITY, f64::min);
+        Some(TimeScales {
+            flow,
+            basis,
+            solids,
+            max_acceleration: (tau_min / (QUASI_STEADY_MARGIN * flow)).max(1.0),
+        })
+    }
+
+    /// The stable-step bounds now [s]: the fluid's (acoustic, viscous, body force; `None` at
+    /// rest) and the energy equation's (in the flow's time: with thermal acceleration an
+    /// evolving wall's bound is `S` times shorter).
+    pub fn step_bounds(&self) -> (Option<crate::physics::fluid::StepBounds>, f64) {
+        (
+            self.fluid
+                .as_ref()
+                .map(|f| f.step_bounds(&self.parts, &self.fluid_rates)),
+            self.dt_max,
+        )
+    }
+}
