@@ -70,8 +70,13 @@ fn set_error(msg: &str) {
     LAST_ERROR.with(|e| *e.borrow_mut() = c);
 }
 
+/// Runs `f` in the library's own thread pool (`crate::threads`), catching any panic; the error
+/// is recorded on the calling thread.
 fn guard(f: impl FnOnce() -> Result<(), String>) -> SphStatus {
-    match catch_unwind(AssertUnwindSafe(f)) {
+    // SAFETY: this thread waits for `f`, which touches no thread-local state (the error is
+    // recorded below, on this thread).
+    let outcome = unsafe { crate::threads::run_unsend(|| catch_unwind(AssertUnwindSafe(f))) };
+    match outcome {
         Ok(Ok(())) => SphStatus::SphOk,
         Ok(Err(msg)) => {
             set_error(&msg);
@@ -111,6 +116,10 @@ pub extern "C" fn sph_last_error() -> *const c_char {
 #[no_mangle]
 pub unsafe extern "C" fn sph_load(case_path: *const c_char) -> *mut SphSimulation {
     let mut out = ptr::null_mut();
+    if let Err(e) = crate::threads::acquire() {
+        set_error(&e);
+        return out;
+    }
     guard(|| {
         let path = unsafe { text(case_path, "case_path") }?;
         let case = Case::load(Path::new(path)).map_err(|e| e.to_string())?;
@@ -118,15 +127,23 @@ pub unsafe extern "C" fn sph_load(case_path: *const c_char) -> *mut SphSimulatio
         out = Box::into_raw(Box::new(SphSimulation { solver }));
         Ok(())
     });
+    if out.is_null() {
+        crate::threads::release();
+    }
     out
 }
 
-/// Frees a simulation (NULL is ignored).
+/// Frees a simulation (NULL is ignored). Freeing the last one ends the library's worker threads
+/// (joined), so the library may be unloaded as soon as this returns.
 #[no_mangle]
 pub unsafe extern "C" fn sph_free(s: *mut SphSimulation) {
     if !s.is_null() {
         // SAFETY: `s` came from sph_load and is freed once.
-        let _ = catch_unwind(AssertUnwindSafe(|| drop(unsafe { Box::from_raw(s) })));
+        let _ = guard(|| {
+            drop(unsafe { Box::from_raw(s) });
+            Ok(())
+        });
+        crate::threads::release();
     }
 }
 
@@ -195,7 +212,11 @@ pub unsafe extern "C" fn sph_particle_count(s: *const SphSimulation) -> usize {
 #[no_mangle]
 pub unsafe extern "C" fn sph_thermal_energy(s: *const SphSimulation) -> f64 {
     // SAFETY: a non-null handle came from sph_load.
-    unsafe { s.as_ref() }.map_or(f64::NAN, |s| s.solver.particles().thermal_energy())
+    let Some(s) = (unsafe { s.as_ref() }) else {
+        return f64::NAN;
+    };
+    // SAFETY: this thread waits; the sum touches no thread-local state.
+    unsafe { crate::threads::run_unsend(|| s.solver.particles().thermal_energy()) }
 }
 
 /// Monitors of wall phase `phase` at the current time.

@@ -21,6 +21,7 @@ pub mod physics;
 pub mod run;
 pub mod solver;
 pub mod surface_map;
+pub mod threads;
 
 pub use case::{Case, CaseError};
 

@@ -66,7 +66,9 @@ fn panic_message(p: &(dyn std::any::Any + Send)) -> String {
         .unwrap_or_else(|| "unknown panic".into())
 }
 
-/// Runs `f` on the instance behind `c` if `allowed` contains its state.
+/// Runs `f` on the instance behind `c` if `allowed` contains its state, in the library's own
+/// thread pool (`crate::threads`); messages are held and sent to the importer's logger on its
+/// own thread once the call is done.
 unsafe fn call(
     c: fmi2Component,
     name: &str,
@@ -77,6 +79,21 @@ unsafe fn call(
     let Some(inst) = (unsafe { (c as *mut Instance).as_mut() }) else {
         return fmi2Status::fmi2Error;
     };
+    inst.logger.hold();
+    // SAFETY: this thread waits for the call, which logs only through the held logger.
+    let status = unsafe { crate::threads::run_unsend(|| guarded(inst, name, allowed, f)) };
+    // The logger only forwards; guard it too.
+    let _ = catch_unwind(AssertUnwindSafe(|| inst.logger.flush()));
+    status
+}
+
+/// The body of [`call`]: state check, logging and the panic guard.
+fn guarded(
+    inst: &mut Instance,
+    name: &str,
+    allowed: Mask,
+    f: impl FnOnce(&mut Instance) -> CallResult,
+) -> fmi2Status {
     let outcome = catch_unwind(AssertUnwindSafe(|| {
         if !allowed.contains(inst.state) {
             inst.log(
@@ -247,14 +264,39 @@ pub unsafe extern "C" fn fmi2Instantiate(
             Ok(d) => d,
             Err(e) => return fail(&logger, &e),
         };
-        match Instance::new(&name, guid, &dir, logger) {
-            Ok(inst) => Box::into_raw(Box::new(inst)) as fmi2Component,
-            Err((logger, msg)) => fail(&logger, &msg),
+        if let Err(e) = crate::threads::acquire() {
+            return fail(&logger, &e);
+        }
+        logger.hold();
+        // SAFETY: this thread waits for the call, which logs only through the held logger.
+        let made = unsafe {
+            crate::threads::run_unsend(move || {
+                catch_unwind(AssertUnwindSafe(|| {
+                    Instance::new(&name, guid, &dir, logger)
+                }))
+            })
+        };
+        match made {
+            Ok(Ok(inst)) => {
+                inst.logger.flush();
+                Box::into_raw(Box::new(inst)) as fmi2Component
+            }
+            Ok(Err((logger, msg))) => {
+                logger.flush();
+                crate::threads::release();
+                fail(&logger, &msg)
+            }
+            Err(_) => {
+                crate::threads::release();
+                ptr::null_mut()
+            }
         }
     }));
     outcome.unwrap_or(ptr::null_mut())
 }
 
+/// Frees the instance; freeing the last one ends the library's worker threads (joined), so the
+/// importer may unload the library as soon as this returns.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
     if c.is_null() {
@@ -262,8 +304,11 @@ pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
     }
     let _ = catch_unwind(AssertUnwindSafe(|| {
         // SAFETY: `c` came from Box::into_raw in fmi2Instantiate and is freed once.
-        drop(unsafe { Box::from_raw(c as *mut Instance) });
+        let inst = unsafe { Box::from_raw(c as *mut Instance) };
+        // SAFETY: dropping an instance logs nothing and this thread waits for it.
+        unsafe { crate::threads::run_unsend(move || drop(inst)) };
     }));
+    crate::threads::release();
 }
 
 #[no_mangle]

@@ -5,8 +5,9 @@
 //! the step-averaged outputs. The state machine check happens in `exports` before any method
 //! here runs; methods return `Err` with the status and message to report.
 
-use std::ffi::CString;
-use std::path::{Path, PathBuf};
+use std::cell::RefCell;
+use std::ffi::{CStr, CString};
+use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
@@ -59,6 +60,8 @@ pub struct Logger {
     instance_name: CString,
     on: bool,
     categories: [bool; LOG_CATEGORIES.len()],
+    /// Messages held while a call runs on the library's worker threads (see [`Logger::hold`]).
+    held: RefCell<Option<Vec<(fmi2Status, CString, CString)>>>,
 }
 
 fn c_string(s: &str) -> CString {
@@ -73,6 +76,22 @@ impl Logger {
             instance_name: c_string(name),
             on,
             categories: [true; LOG_CATEGORIES.len()],
+            held: RefCell::new(None),
+        }
+    }
+
+    /// Holds messages from now until [`Logger::flush`] instead of sending them. A call runs on
+    /// the library's own worker threads (`crate::threads`), and an importer may expect its
+    /// logger to be called only on the thread that made the call.
+    pub fn hold(&self) {
+        *self.held.borrow_mut() = Some(Vec::new());
+    }
+
+    /// Sends the messages held since [`Logger::hold`], in order, and logs directly again.
+    pub fn flush(&self) {
+        let held = self.held.borrow_mut().take();
+        for (status, category, message) in held.into_iter().flatten() {
+            self.send(status, &category, &message);
         }
     }
 
@@ -103,7 +122,9 @@ impl Logger {
 
     /// Logs `message` under `category`; errors and fatal errors are always logged.
     pub fn log(&self, status: fmi2Status, category: &str, message: &str) {
-        let Some(cb) = self.callback else { return };
+        if self.callback.is_none() {
+            return;
+        }
         let always = status >= fmi2Status::fmi2Error;
         let enabled = self.on && Self::category_index(category).is_some_and(|i| self.categories[i]);
         if !(always || enabled) {
@@ -111,6 +132,15 @@ impl Logger {
         }
         let category = c_string(category);
         let message = c_string(message);
+        if let Some(held) = self.held.borrow_mut().as_mut() {
+            held.push((status, category, message));
+            return;
+        }
+        self.send(status, &category, &message);
+    }
+
+    fn send(&self, status: fmi2Status, category: &CStr, message: &CStr) {
+        let Some(cb) = self.callback else { return };
         // SAFETY: the importer gave us this callback for exactly this use; every string is a
         // valid NUL-terminated C string that outlives the call, and the format is "%s".
         unsafe {
@@ -192,28 +222,9 @@ pub struct Instance {
     maps: Option<SurfaceMaps>,
 }
 
-/// Turns an FMI resource location (a `file:` URI, percent-encoded, as FMI 2.0 prescribes)
-/// into a directory. Anything else is refused by name: an empty location would load
-/// `./case.toml` from wherever the host happens to run, and `http://` is no folder.
-pub fn resource_dir(location: &str) -> Result<PathBuf, String> {
-    if location.trim().is_empty() {
-        return Err(
-            "fmuResourceLocation is empty: expected the file: URI of the FMU's resources folder"
-                .into(),
-        );
-    }
-    let u = url::Url::parse(location).map_err(|e| {
-        format!("fmuResourceLocation {location:?} is not a URI ({e}): expected file:///path/to/resources")
-    })?;
-    if u.scheme() != "file" {
-        return Err(format!(
-            "fmuResourceLocation {location:?} has scheme {:?}: this FMU reads its resources from a local folder (file: URI)",
-            u.scheme()
-        ));
-    }
-    u.to_file_path()
-        .map_err(|_| format!("fmuResourceLocation {location:?} is not a local file URI"))
-}
+/// Turns an FMI resource location (a `file:` URI) into the resources folder (see
+/// [`super::location`]).
+pub use super::location::resource_dir;
 
 impl Instance {
     /// Loads the case from the FMU's resources and checks it is the one the GUID names.
