@@ -5,6 +5,7 @@
 //! - `state`: the state machine, one table of which calls each state allows.
 //! - `variables`: value references generated from the case.
 //! - `model_description`: `modelDescription.xml` and the GUID.
+//! - `location`: `fmuResourceLocation` URIs to folders, for POSIX and Windows paths.
 //! - `instance`: one instance, mapping variables to solver operations.
 //! - `fmu_state`: serialised FMU states with a checked header.
 //! - `exports`: the 34 exported functions, thin.
@@ -13,6 +14,7 @@
 pub mod exports;
 pub mod fmu_state;
 pub mod instance;
+pub mod location;
 pub mod model_description;
 pub mod package;
 pub mod state;
