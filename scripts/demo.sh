@@ -5,8 +5,10 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 ./scripts/setup_python.sh
 cargo build --release --quiet
+./scripts/build_win64.sh --quiet
 mkdir -p output
-./target/release/sph-thermal fmu examples/emotor_cooling.toml -o output/emotor_cooling.fmu
+./target/release/sph-thermal fmu examples/emotor_cooling.toml -o output/emotor_cooling.fmu \
+    --platforms linux64,win64
 .venv/bin/pythonfmu build -f examples/thermal_mass.py -d output --handle-state >/dev/null
 .venv/bin/python -m fmpy.cli validate output/emotor_cooling.fmu
 .venv/bin/python examples/cosimulate.py output/emotor_cooling.fmu output/ThermalMass.fmu \

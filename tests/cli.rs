@@ -181,6 +181,80 @@ fn fmu_refuses_a_case_without_energy_transport() {
     assert!(!out_fmu.exists());
 }
 
+#[test]
+fn fmu_packs_the_platforms_asked_for_and_names_a_missing_one() {
+    use std::io::Read;
+    let dir = tempfile::tempdir().unwrap();
+    let lib = dir.path().join("lib.so");
+    std::fs::write(&lib, b"the linux64 library").unwrap();
+    let dll = dir.path().join("lib.dll");
+    std::fs::write(&dll, b"the win64 library").unwrap();
+    let out_fmu = dir.path().join("slab.fmu");
+    let fmu = |extra: &[&str]| {
+        tool()
+            .args(["fmu", "examples/slab.toml", "-o", out_fmu.to_str().unwrap()])
+            .args(["--binary", lib.to_str().unwrap()])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let out = fmu(&[
+        "--binary-win64",
+        dll.to_str().unwrap(),
+        "--platforms",
+        "linux64,win64",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).contains("(linux64, win64)"));
+    let mut zip = zip::ZipArchive::new(std::fs::File::open(&out_fmu).unwrap()).unwrap();
+    let mut packed = String::new();
+    zip.by_name("binaries/win64/sph_thermal.dll")
+        .unwrap()
+        .read_to_string(&mut packed)
+        .unwrap();
+    assert_eq!(packed, "the win64 library");
+    assert!(zip.by_name("binaries/linux64/sph_thermal.so").is_ok());
+    std::fs::remove_file(&out_fmu).unwrap();
+    // A required platform whose binary is missing: refused, naming it, nothing written.
+    let out = fmu(&[
+        "--binary-win64",
+        "/nonexistent/x.dll",
+        "--platforms",
+        "linux64,win64",
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("win64 binary /nonexistent/x.dll does not exist"),
+        "{err}"
+    );
+    assert!(!out_fmu.exists());
+    // An unknown platform is refused by the parser.
+    let out = fmu(&["--platforms", "linux64,win32"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("unknown platform \"win32\""), "{err}");
+    // linux64 only: no win64 entry even with a DLL given.
+    let out = fmu(&[
+        "--binary-win64",
+        dll.to_str().unwrap(),
+        "--platforms",
+        "linux64",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let zip = zip::ZipArchive::new(std::fs::File::open(&out_fmu).unwrap()).unwrap();
+    let names: Vec<String> = zip.file_names().map(|n| n.unwrap().into_owned()).collect();
+    assert!(!names.iter().any(|n| n.contains("win64")), "{names:?}");
+}
+
 /// Runs the tool, which must succeed, and returns what it printed.
 fn stdout_of(cmd: &mut Command) -> String {
     let out = cmd.output().unwrap();

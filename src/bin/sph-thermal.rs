@@ -112,9 +112,18 @@ enum Command {
         /// Output file.
         #[arg(short, long)]
         output: PathBuf,
-        /// The FMU binary (default: libsph_thermal.so next to this executable).
+        /// The linux64 binary (default: libsph_thermal.so next to this executable).
         #[arg(long)]
         binary: Option<PathBuf>,
+        /// The win64 binary (default: target/x86_64-pc-windows-gnu/release/sph_thermal.dll,
+        /// built by scripts/build_win64.sh).
+        #[arg(long)]
+        binary_win64: Option<PathBuf>,
+        /// Platforms the FMU must carry, exactly these, comma-separated (linux64, win64): a
+        /// missing or stale binary is an error. Default: linux64, and win64 where its DLL is
+        /// built and not older than the sources.
+        #[arg(long, value_delimiter = ',')]
+        platforms: Option<Vec<sph_thermal::fmi2::package::Platform>>,
     },
     /// Write the modelDescription.xml a case's FMU would carry.
     ModelDescription {
@@ -169,7 +178,9 @@ fn main() -> ExitCode {
             case,
             output,
             binary,
-        } => fmu(&case, &output, binary),
+            binary_win64,
+            platforms,
+        } => fmu(&case, &output, binary, binary_win64, platforms),
         Command::ModelDescription { case, output } => model_description(&case, output),
     };
     match result {
@@ -466,9 +477,24 @@ fn run(path: &Path, output: Option<PathBuf>, quiet: bool) -> Result<()> {
     Ok(())
 }
 
-fn fmu(case: &Path, output: &Path, binary: Option<PathBuf>) -> Result<()> {
-    sph_thermal::fmi2::package::write_fmu(case, binary.as_deref(), output)?;
-    say!("wrote {}", output.display());
+fn fmu(
+    case: &Path,
+    output: &Path,
+    binary: Option<PathBuf>,
+    binary_win64: Option<PathBuf>,
+    platforms: Option<Vec<sph_thermal::fmi2::package::Platform>>,
+) -> Result<()> {
+    use sph_thermal::fmi2::package::{write_fmu_with, Binaries, Platform};
+    let paths = [(Platform::Linux64, binary), (Platform::Win64, binary_win64)]
+        .into_iter()
+        .filter_map(|(p, b)| Some((p, b?)))
+        .collect();
+    let packed = write_fmu_with(case, &Binaries { platforms, paths }, output)?;
+    for (platform, why) in &packed.left_out {
+        eprintln!("note: no {platform} binary in the FMU: {why}");
+    }
+    let names: Vec<&str> = packed.platforms.iter().map(|p| p.name()).collect();
+    say!("wrote {} ({})", output.display(), names.join(", "));
     Ok(())
 }
 

@@ -7,8 +7,13 @@ use quick_xml::Writer;
 use super::variables::{variables, Causality};
 use crate::case::Case;
 
-/// The binary in `binaries/linux64/` and the prefix-free function names it exports.
+/// The binaries' name (`binaries/linux64/sph_thermal.so`, `binaries/win64/sph_thermal.dll`)
+/// and the prefix-free function names they export.
 pub const MODEL_IDENTIFIER: &str = "sph_thermal";
+
+/// The platforms this FMU's binaries are built for, as the model description states them.
+/// The description is the same for every platform and whatever an FMU carries.
+pub const PLATFORMS: &str = "platforms linux64 (x86-64 Linux, glibc) and win64 (x86-64 Windows 10 or later): binaries/ holds those built when the FMU was packed";
 
 /// Version of the FMI layer's variable layout and state format; part of the GUID.
 pub const FMI_LAYER_VERSION: u32 = 1;
@@ -88,7 +93,7 @@ fn write(w: &mut Writer<Vec<u8>>, case: &Case, case_text: &str, model_name: &str
     w.write_event(Event::Decl(BytesDecl::new("1.0", Some("UTF-8"), None)))?;
     let guid = guid(case_text);
     let description = format!(
-        "SPH heat transfer ({}D, {} phases) from the case {}",
+        "SPH heat transfer ({}D, {} phases) from the case {}; {PLATFORMS}",
         sim.dimension,
         case.phases.len(),
         model_name
