@@ -6,6 +6,9 @@ cd "$(dirname "$0")/.."
 
 ./scripts/setup_python.sh
 
+echo "== win64 DLL (cross-built; tests/win64.rs runs it under Wine)"
+./scripts/build_win64.sh
+
 echo "== Rust tests"
 if cargo nextest --version >/dev/null 2>&1; then
     cargo nextest run --workspace --no-fail-fast
