@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="emotor_cooling" guid="{7a6e8a2c-5d79-5964-91ea-c97df4999e13}" description="SPH heat transfer (2D, 3 phases) from the case emotor_cooling" generationTool="sph-thermal 0.1.0" variableNamingConvention="structured" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="emotor_cooling" guid="{7a6e8a2c-5d79-5964-91ea-c97df4999e13}" description="SPH heat transfer (2D, 3 phases) from the case emotor_cooling; platforms linux64 (x86-64 Linux, glibc) and win64 (x86-64 Windows 10 or later): binaries/ holds those built when the FMU was packed" generationTool="sph-thermal 0.1.0" variableNamingConvention="structured" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="sph_thermal" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>
   <UnitDefinitions>
     <Unit name="K">
