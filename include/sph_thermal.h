@@ -15,6 +15,9 @@ typedef enum SphStatus {
   SPH_ERROR = 1,
 } SphStatus;
 
+// A platform an FMU can carry a binary for (FMI 2.0's names for its `binaries/` folders).
+typedef struct Platform Platform;
+
 // A loaded case with its solver. Opaque to C.
 typedef struct SphSimulation SphSimulation;
 
@@ -57,7 +60,8 @@ const char *sph_last_error(void);
 // `sph_last_error`).
 struct SphSimulation *sph_load(const char *case_path);
 
-// Frees a simulation (NULL is ignored).
+// Frees a simulation (NULL is ignored). Freeing the last one ends the library's worker threads
+// (joined), so the library may be unloaded as soon as this returns.
 void sph_free(struct SphSimulation *s);
 
 // Sets the temperature [K] of a wall phase with evolve_temp = false.
