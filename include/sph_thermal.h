@@ -15,9 +15,6 @@ typedef enum SphStatus {
   SPH_ERROR = 1,
 } SphStatus;
 
-// A platform an FMU can carry a binary for (FMI 2.0's names for its `binaries/` folders).
-typedef struct Platform Platform;
-
 // A loaded case with its solver. Opaque to C.
 typedef struct SphSimulation SphSimulation;
 
