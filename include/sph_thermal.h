@@ -57,7 +57,8 @@ const char *sph_last_error(void);
 // `sph_last_error`).
 struct SphSimulation *sph_load(const char *case_path);
 
-// Frees a simulation (NULL is ignored).
+// Frees a simulation (NULL is ignored). Freeing the last one ends the library's worker threads
+// (joined), so the library may be unloaded as soon as this returns.
 void sph_free(struct SphSimulation *s);
 
 // Sets the temperature [K] of a wall phase with evolve_temp = false.
