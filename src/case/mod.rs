@@ -569,6 +569,13 @@ impl Inlet {
         out
     }
 
+    /// How many [`Self::slots`] the patch has, without collecting them.
+    pub fn slot_count(&self, dx: f64, dim: usize) -> usize {
+        let mut n = 0;
+        self.for_each_slot(dx, dim, |_| n += 1);
+        n
+    }
+
     /// Calls `f` with each of [`Self::slots`], without collecting them (the speed is asked
     /// for every fluid step).
     fn for_each_slot(&self, dx: f64, dim: usize, mut f: impl FnMut([f64; 3])) {
@@ -667,7 +674,17 @@ pub struct Case {
 impl Case {
     /// Loads and validates a case file.
     pub fn load(path: &Path) -> Result<Case, CaseError> {
-        let src = std::fs::read_to_string(path).map_err(|source| CaseError::Io {
+        // A FIFO or a device would block the read (or never end): only plain files are cases.
+        let plain = std::fs::metadata(path).and_then(|m| {
+            if m.is_file() {
+                Ok(())
+            } else {
+                Err(std::io::Error::other(
+                    "is not a regular file (a folder, FIFO or device): expected a case file",
+                ))
+            }
+        });
+        let src = plain.and_then(|()| std::fs::read_to_string(path)).map_err(|source| CaseError::Io {
             path: path.to_path_buf(),
             source,
         })?;

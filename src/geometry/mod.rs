@@ -128,8 +128,10 @@ fn bounds(shape: &Shape, dim: usize) -> Option<([f64; 3], [f64; 3])> {
 /// What a case will cost, estimated from its regions before anything is allocated.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Estimate {
-    /// Particles (an upper estimate where regions overlap).
+    /// Particles (an upper estimate where regions overlap), the inlets' buffers included.
     pub particles: f64,
+    /// Of those, the particles of the inlets' buffers (each inlet's slots times its layers).
+    pub buffers: f64,
     /// Lattice points the fill visits (the regions' bounding boxes within the domain).
     pub visits: f64,
     /// Neighbours per particle within the kernel support.
@@ -219,8 +221,22 @@ fn line_count(path: &std::path::Path) -> std::io::Result<usize> {
     }
 }
 
+/// Particles in the buffer of `inlet`, about (from above: a disk counts its square), without
+/// laying a slot.
+pub fn inlet_buffer_points(inlet: &crate::case::Inlet, dx: f64) -> f64 {
+    use crate::case::Patch;
+    let slots = match inlet.patch {
+        Patch::Segment { width } => (width / dx).round().max(0.0),
+        Patch::Rectangle { width, height, .. } => {
+            (width / dx).round().max(0.0) * (height / dx).round().max(0.0)
+        }
+        Patch::Disk { radius } => ((2.0 * radius / dx).ceil() + 1.0).powi(2),
+    };
+    slots * inlet.layers as f64
+}
+
 /// Estimates particles, fill work and memory of `case` without building anything (CSV
-/// files are counted by their lines).
+/// files are counted by their lines, inlet buffers by their slots and layers).
 pub fn estimate(case: &Case) -> Result<Estimate, CaseError> {
     let sim = &case.simulation;
     let dim = sim.dimension;
@@ -257,6 +273,13 @@ pub fn estimate(case: &Case) -> Result<Estimate, CaseError> {
         particles = particles.min(lattice_points(all_lo, all_hi, case));
     }
     particles += rows;
+    // Inlet buffers are particles like any other: each one's slots times its layers.
+    let buffers: f64 = case
+        .inlets
+        .iter()
+        .map(|i| inlet_buffer_points(i, sim.dx))
+        .sum();
+    particles += buffers;
     // Lattice neighbours within the support 2h (the continuum count; a lattice has a few
     // fewer: 98 against 113 in 3D at h = 1.5 dx).
     let reach = 2.0 * sim.h_factor;
@@ -297,6 +320,7 @@ pub fn estimate(case: &Case) -> Result<Estimate, CaseError> {
         .sum();
     Ok(Estimate {
         particles,
+        buffers,
         visits,
         neighbours,
         bytes_per_particle,
@@ -310,13 +334,35 @@ pub fn check_budget(case: &Case) -> Result<Estimate, CaseError> {
     let e = estimate(case)?;
     let l = &case.limits;
     let dx = crate::Num(case.simulation.dx);
+    // The key to blame: the largest inlet where the buffers alone pass the limit.
+    let blame = |limit: f64, per: f64| -> String {
+        if (e.particles - e.buffers) * per <= limit {
+            let (k, _) = case
+                .inlets
+                .iter()
+                .enumerate()
+                .map(|(k, i)| (k, inlet_buffer_points(i, case.simulation.dx)))
+                .fold((0, -1.0), |m, x| if x.1 > m.1 { x } else { m });
+            format!("inlet[{k}]")
+        } else {
+            "simulation.dx".into()
+        }
+    };
+    let of_what = if e.buffers > 0.0 {
+        format!(
+            "estimated from its regions and its inlets' buffers, {} of them in the buffers",
+            limits::count(e.buffers)
+        )
+    } else {
+        "estimated from its regions".into()
+    };
     if e.particles > l.max_particles as f64 {
         return Err(case.invalid(
-            "simulation.dx",
+            &blame(l.max_particles as f64, 1.0),
             format!(
-                "the case would have about {} particles at dx = {dx} m (estimated from its \
-                 regions), past the limit of {} (raise limits.max_particles, or set {}, if \
-                 the machine can take it)",
+                "the case would have about {} particles at dx = {dx} m ({of_what}), past the \
+                 limit of {} (raise limits.max_particles, or set {}, if the machine can take \
+                 it)",
                 limits::count(e.particles),
                 limits::count(l.max_particles as f64),
                 Limits::ENV_PARTICLES
@@ -339,11 +385,11 @@ pub fn check_budget(case: &Case) -> Result<Estimate, CaseError> {
     }
     if e.bytes() > l.max_bytes as f64 {
         return Err(case.invalid(
-            "simulation.dx",
+            &blame(l.max_bytes as f64 - e.mesh_bytes, e.bytes_per_particle),
             format!(
-                "the case would need about {} ({} particles at about {:.0} bytes each), past \
-                 the limit of {} (raise limits.max_bytes, or set {}, if the machine has the \
-                 memory)",
+                "the case would need about {} ({} particles at about {:.0} bytes each, {of_what}), \
+                 past the limit of {} (raise limits.max_bytes, or set {}, if the machine has \
+                 the memory)",
                 limits::bytes(e.bytes()),
                 limits::count(e.particles),
                 e.bytes_per_particle,
@@ -443,6 +489,7 @@ pub fn generate(case: &Case) -> Result<Particles, CaseError> {
             };
             let depth = |p| depth(&region.shape, p, dim, skip).expect("lattice shapes have depth");
             let found = lattice.fill(&depth, -tol, shell.map_or(f64::INFINITY, |s| s - tol));
+            check_stl_fill(case, ri, found.len())?;
             claims
                 .try_reserve(found.len())
                 .map_err(|_| out_of_memory("the lattice", found.len() as f64))?;
@@ -643,6 +690,64 @@ fn check_spacing(
         }
     }
     Ok(())
+}
+
+/// Refuses an STL region filled solid whose particles' volume is far from the volume its
+/// surface encloses (a lattice fill is within about half a spacing of the surface: the
+/// difference is at most its area times dx/2): a mesh the inside test cannot read as one
+/// solid (a shell crossing itself), or a part too small for the spacing.
+fn check_stl_fill(case: &Case, ri: usize, found: usize) -> Result<(), CaseError> {
+    let region = &case.regions[ri];
+    let Shape::Stl {
+        mesh,
+        outside: false,
+    } = &region.shape
+    else {
+        return Ok(());
+    };
+    if region.shell.is_some() {
+        return Ok(());
+    }
+    let sim = &case.simulation;
+    let dom = &case.domain;
+    // Only where the whole mesh is inside the domain (the fill is clipped to it otherwise).
+    if (0..3).any(|a| mesh.lo[a] < dom.lo[a] || mesh.hi[a] > dom.hi[a]) {
+        return Ok(());
+    }
+    let dx = sim.dx;
+    let filled = found as f64 * dx.powi(3);
+    let slack = 0.5 * mesh.area * dx + 1e-3 * mesh.volume;
+    if (filled - mesh.volume).abs() > slack {
+        return Err(case.invalid(
+            &format!("region[{ri}].file"),
+            format!(
+                "{}: its {found} particles fill {} m^3 at dx = {} m, but the surface encloses \
+                 {} m^3 (area {} m^2: a fill is within {} m^3 of it): the mesh is not one solid \
+                 the spacing can resolve (a surface crossing itself, or a part smaller than \
+                 the spacing)",
+                mesh.file.display(),
+                crate::Num(filled),
+                crate::Num(dx),
+                crate::Num(mesh.volume),
+                crate::Num(mesh.area),
+                crate::Num(slack)
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The last region whose material holds `p` by more than `margin` (inside its shape, and
+/// within its layers for a shell), if any: where a particle placed at `p` would sit inside
+/// the particles that region generates.
+pub fn region_holding(case: &Case, p: [f64; 3], margin: f64) -> Option<usize> {
+    let dim = case.simulation.dimension;
+    let dx = case.simulation.dx;
+    case.regions.iter().rposition(|r| {
+        depth(&r.shape, p, dim, [false; 3]).is_some_and(|d| {
+            d > margin && r.shell.is_none_or(|l| d < l as f64 * dx - margin)
+        })
+    })
 }
 
 /// The last lattice region whose shape holds `p` (the one that owns it), for messages.

@@ -28,7 +28,7 @@ mod profile;
 mod snapshot;
 mod stepping;
 
-pub use inputs::Spin;
+pub use inputs::{start_rotation_refused, tip_reach_bound, Spin};
 pub use monitoring::MapFrame;
 pub use open::{feed_refused, feed_speed, InletFlow, OutletFlow};
 pub use profile::{Pass, Profile};
@@ -59,7 +59,7 @@ pub enum SolverError {
     #[error("phase {name:?} is {kind} phase: only walls with evolve_temp = false take a prescribed temperature")]
     NotAFixedWall { name: String, kind: &'static str },
     #[error(
-        "temperature {} K for phase {name:?} is not allowed: expected {}", Num(*.value), limits::TEMPERATURE.describe()
+        "temperature {} K for phase {name:?} is not allowed: expected {}", limits::TEMPERATURE.show(*.value), limits::TEMPERATURE.describe()
     )]
     BadTemperature { name: String, value: f64 },
     #[error(
@@ -68,7 +68,7 @@ pub enum SolverError {
     NotAnEvolvingWall(String),
     #[error("phase {0:?} is not a FLUID phase")]
     NotAFluid(String),
-    #[error("heat source {} W for phase {name:?} is not allowed: expected {}", Num(*.value), limits::HEAT_SOURCE.describe())]
+    #[error("heat source {} W for phase {name:?} is not allowed: expected {}", limits::HEAT_SOURCE.show(*.value), limits::HEAT_SOURCE.describe())]
     BadHeatSource { name: String, value: f64 },
     #[error("state has {particles} particles, this case has {expected}")]
     SnapshotMismatch { particles: usize, expected: usize },
@@ -76,7 +76,7 @@ pub enum SolverError {
     BadSnapshot(String),
     #[error("phase {0:?} has no Robin interface (set robin = true on an evolving wall)")]
     NotRobin(String),
-    #[error("conductance {} W/K for phase {name:?} is not allowed: expected {}", Num(*.value), limits::CONDUCTANCE.describe())]
+    #[error("conductance {} W/K for phase {name:?} is not allowed: expected {}", limits::CONDUCTANCE.show(*.value), limits::CONDUCTANCE.describe())]
     BadConductance { name: String, value: f64 },
     #[error("phase {0:?} does not rotate (a MOVINGWALL with motion = {{ rotation = .. }} takes a speed)")]
     NotRotating(String),
@@ -109,6 +109,17 @@ pub enum SolverError {
     /// Inflow has brought more particles than the case allows.
     #[error("at t = {} s inflow has brought the model to {count} particles, past limits.max_particles = {limit}: let fluid out through an outlet, feed less, or raise the limit", crate::significant(*.time))]
     TooManyParticles { time: f64, count: usize, limit: u64 },
+    /// Inflow would take the model past its memory budget (or the machine has no more).
+    #[error("at t = {} s inflow would bring the model to {count} particles and about {}, past limits.max_bytes = {} (or the environment variable {}): let fluid out through an outlet, feed less, or raise the limit", crate::significant(*.time), limits::bytes(*.bytes), limits::bytes(*.limit as f64), limits::Limits::ENV_BYTES)]
+    TooManyBytes {
+        time: f64,
+        count: usize,
+        bytes: f64,
+        limit: u64,
+    },
+    /// The machine could not give the memory inflow needs.
+    #[error("at t = {} s inflow needs room for {count} particles: the machine is out of memory", crate::significant(*.time))]
+    OutOfMemory { time: f64, count: usize },
     /// The fluid's stable step collapsed during a call.
     #[error("the fluid's stable step fell to {} s at t = {} s: after {} substeps in this call (at most {}) the run stops rather than hang. Reduce dt_factor, raise sound_speed or refine dx", Num(*.dt), Num(*.time), .steps, .limit)]
     StepCollapsed {
@@ -208,6 +219,9 @@ pub struct Solver {
     resort: bool,
     /// Time spent per pass.
     profile: Profile,
+    /// Why inflow stopped growing the model in the last step (past `limits.max_bytes`, or no
+    /// memory left), for the step to report.
+    growth_refused: Option<SolverError>,
 }
 
 impl SolverError {
@@ -218,6 +232,8 @@ impl SolverError {
             SolverError::Unstable { .. }
                 | SolverError::StepCollapsed { .. }
                 | SolverError::TooManyParticles { .. }
+                | SolverError::TooManyBytes { .. }
+                | SolverError::OutOfMemory { .. }
         )
     }
 }
@@ -371,6 +387,7 @@ impl Solver {
             outlet_flows: vec![OutletFlow::default(); case.outlets.len()],
             resort: false,
             profile: Profile::default(),
+            growth_refused: None,
             robin_t: Vec::new(),
             robin_g: Vec::new(),
             external_energy: Vec::new(),

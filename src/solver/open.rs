@@ -115,34 +115,77 @@ pub(super) fn add_buffers(case: &Case, parts: &mut Particles) -> Result<(), Case
             ));
         }
     }
+    let out_of_memory = |k: usize, n: usize| {
+        case.invalid(
+            &format!("inlet[{k}]"),
+            format!("cannot allocate its buffer of {n} particles: the machine is out of memory"),
+        )
+    };
+    // Particles already there, hashed by their lattice cell (dx wide), so that each buffer
+    // particle looks at its own and the neighbouring cells only.
+    let cell = |x: [f64; 3]| [0, 1, 2].map(|a| (x[a] / dx).floor() as i64);
+    let mut cells: Vec<([i64; 3], u32)> = Vec::new();
+    let total: usize = case
+        .inlets
+        .iter()
+        .map(|i| i.slot_count(dx, dim) * i.layers as usize)
+        .sum();
+    cells
+        .try_reserve(parts.len() + total)
+        .map_err(|_| out_of_memory(0, total))?;
+    cells.extend((0..parts.len()).map(|i| (cell(parts.position(i)), i as u32)));
+    cells.sort_unstable();
+    parts
+        .try_reserve(total)
+        .map_err(|_| out_of_memory(0, total))?;
+    let limit = case.limits.max_particles;
     for (k, inlet) in case.inlets.iter().enumerate() {
+        let n = inlet.slot_count(dx, dim) * inlet.layers as usize;
         let mut rows = Vec::new();
+        rows.try_reserve(n).map_err(|_| out_of_memory(k, n))?;
         for s in inlet.slots(dx, dim) {
             for l in 0..inlet.layers {
                 let back = (l as f64 + 0.5) * dx;
                 rows.push([0, 1, 2].map(|a| s[a] - back * inlet.normal[a]));
             }
         }
-        let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
-        for x in &rows {
-            for a in 0..3 {
-                lo[a] = lo[a].min(x[a] - 0.5 * dx);
-                hi[a] = hi[a].max(x[a] + 0.5 * dx);
-            }
+        // Counted where set-up ends, before a step: the case's own limit, not inflow.
+        if (parts.len() + rows.len()) as u64 > limit {
+            return Err(case.invalid(
+                &format!("inlet[{k}]"),
+                format!(
+                    "its buffer of {} particles brings the model to {} particles at set-up, \
+                     past limits.max_particles = {limit}: a smaller patch, fewer layers or a \
+                     coarser dx (or raise the limit)",
+                    rows.len(),
+                    parts.len() + rows.len()
+                ),
+            ));
         }
-        let near = (0..parts.len())
-            .filter(|&i| {
-                let p = parts.position(i);
-                (0..dim).all(|a| p[a] >= lo[a] && p[a] <= hi[a])
-            })
-            .find(|&i| {
-                let p = parts.position(i);
-                rows.iter().any(|x| {
-                    let d2: f64 = (0..3).map(|a| (p[a] - x[a]).powi(2)).sum();
-                    d2 < 0.25 * dx * dx
-                })
-            });
-        if let Some(i) = near {
+        let near = |x: [f64; 3]| -> Option<usize> {
+            let c = cell(x);
+            let reach = |a: usize| if a < dim { -1..=1 } else { 0..=0 };
+            for di in reach(0) {
+                for dj in reach(1) {
+                    for dk in reach(2) {
+                        let key = [c[0] + di, c[1] + dj, c[2] + dk];
+                        let from = cells.partition_point(|e| e.0 < key);
+                        for &(ck, i) in &cells[from..] {
+                            if ck != key {
+                                break;
+                            }
+                            let p = parts.position(i as usize);
+                            let d2: f64 = (0..3).map(|a| (p[a] - x[a]).powi(2)).sum();
+                            if d2 < 0.25 * dx * dx {
+                                return Some(i as usize);
+                            }
+                        }
+                    }
+                }
+            }
+            None
+        };
+        if let Some(i) = rows.iter().find_map(|x| near(*x)) {
             let p = parts.position(i);
             return Err(case.invalid(
                 &format!("inlet[{k}]"),
@@ -155,6 +198,28 @@ pub(super) fn add_buffers(case: &Case, parts: &mut Particles) -> Result<(), Case
                     position_text(p, dim),
                     inlet.layers,
                     Num(dx)
+                ),
+            ));
+        }
+        // A buffer inside a region's material sits among its particles even where it is off
+        // their lattice (half a spacing off a wall is still inside the wall).
+        let inside = rows.iter().find_map(|x| {
+            crate::geometry::region_holding(case, *x, 0.25 * dx).map(|r| (r, *x))
+        });
+        if let Some((r, x)) = inside {
+            let phase = case.regions[r]
+                .phase
+                .map_or("(from its file)".to_string(), |p| {
+                    format!("{:?}", case.phases[p].name)
+                });
+            return Err(case.invalid(
+                &format!("inlet[{k}]"),
+                format!(
+                    "its buffer ({} layers upstream of the plane) lies inside region[{r}] \
+                     (phase {phase}) at ({}): the buffer must lie in open space, in the nozzle \
+                     or above the fluid, not inside a wall or the fluid",
+                    inlet.layers,
+                    position_text(x, dim)
                 ),
             ));
         }
@@ -172,8 +237,11 @@ pub(super) fn add_buffers(case: &Case, parts: &mut Particles) -> Result<(), Case
             ));
         }
         for x in rows {
-            push_buffer(case, parts, k, x, inlet.temperature);
+            let j = push_buffer(case, parts, k, x, inlet.temperature);
+            cells.push((cell(x), j as u32));
         }
+        // The next inlet's buffer must clear this one's too.
+        cells.sort_unstable();
     }
     Ok(())
 }
@@ -244,19 +312,29 @@ impl Solver {
         let t_ref = self.case.simulation.enthalpy_reference;
         let mut changed = false;
         // Inlets: crossings, and one new particle behind the buffer for each.
-        let n = self.parts.len();
-        for i in 0..n {
-            let Some(k) = self.parts.buffer[i].checked_sub(1).map(usize::from) else {
-                continue;
-            };
+        let crossing: Vec<usize> = (0..self.parts.len())
+            .filter(|&i| {
+                self.parts.buffer[i].checked_sub(1).is_some_and(|k| {
+                    let inlet = &self.case.inlets[k as usize];
+                    let x = self.parts.position(i);
+                    let s: f64 = (0..3)
+                        .map(|a| (x[a] - inlet.center[a]) * inlet.normal[a])
+                        .sum();
+                    s >= 0.0
+                })
+            })
+            .collect();
+        if !crossing.is_empty() {
+            if let Err(e) = self.make_room(crossing.len()) {
+                // The step reports it; nothing joins the flow meanwhile.
+                self.growth_refused = Some(e);
+                return false;
+            }
+        }
+        for i in crossing {
+            let k = usize::from(self.parts.buffer[i] - 1);
             let inlet = &self.case.inlets[k];
             let x = self.parts.position(i);
-            let s: f64 = (0..3)
-                .map(|a| (x[a] - inlet.center[a]) * inlet.normal[a])
-                .sum();
-            if s < 0.0 {
-                continue;
-            }
             self.parts.buffer[i] = 0;
             let mass = self.parts.mass[i];
             let flow = &mut self.inlet_flows[k];
@@ -304,6 +382,33 @@ impl Solver {
             self.temp_next.resize(n, 0.0);
         }
         changed
+    }
+
+    /// Room for `more` particles, within `limits.max_bytes` and fallibly: the bytes a particle
+    /// costs are the solver's own (everything it holds per particle, over the particles), so
+    /// the budget holds as the model grows.
+    fn make_room(&mut self, more: usize) -> Result<(), SolverError> {
+        let n = self.parts.len();
+        let fixed = self.meshes_bytes() as f64;
+        let per = (self.bytes() as f64 - fixed).max(0.0) / n.max(1) as f64;
+        let bytes = (n + more) as f64 * per + fixed;
+        let limit = self.case.limits.max_bytes;
+        if bytes > limit as f64 {
+            return Err(SolverError::TooManyBytes {
+                time: self.time(),
+                count: n + more,
+                bytes,
+                limit,
+            });
+        }
+        let time = self.time();
+        let oom = |_| SolverError::OutOfMemory {
+            time,
+            count: n + more,
+        };
+        self.parts.try_reserve(more).map_err(oom)?;
+        self.cross.try_reserve(more).map_err(oom)?;
+        self.temp_next.try_reserve(more).map_err(oom)
     }
 
     /// Sets inlet `name`'s mass flow [kg/s] (from the next step on). Refused: NaN, a

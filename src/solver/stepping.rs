@@ -345,6 +345,9 @@ impl Solver {
             self.catch_up_energy();
         }
         self.step_deferring(dt, true);
+        if let Some(e) = self.growth_refused.take() {
+            return Err(e);
+        }
         let limit = self.case.limits.max_particles;
         if self.parts.len() as u64 > limit {
             return Err(SolverError::TooManyParticles {
