@@ -7,8 +7,8 @@ use super::instance::FmuState;
 
 const MAGIC: &[u8; 8] = b"SPHTHERM";
 /// Bumped whenever [`FmuState`] or the framing changes shape (3: CRC-32 trailer, time kept
-/// relative to the start).
-pub const FORMAT_VERSION: u32 = 7;
+/// relative to the start; 8: the model's GUID and the surface maps' due times in the body).
+pub const FORMAT_VERSION: u32 = 8;
 
 pub fn serialize(guid: &str, state: &FmuState) -> Vec<u8> {
     let mut out = Vec::with_capacity(64 + 8 * state.inputs.len());
@@ -76,6 +76,7 @@ mod tests {
 
     fn state() -> FmuState {
         FmuState {
+            guid: "{g}".into(),
             state: State::StepComplete,
             time: 1.5,
             start_time: 0.0,
@@ -84,6 +85,7 @@ mod tests {
             inputs: vec![f64::NAN, 300.0],
             outputs: vec![1.0, 2.0],
             solver: None,
+            maps: None,
         }
     }
 

@@ -104,7 +104,8 @@ impl Logger {
     /// Logs `message` under `category`; errors and fatal errors are always logged.
     pub fn log(&self, status: fmi2Status, category: &str, message: &str) {
         let Some(cb) = self.callback else { return };
-        let always = status >= fmi2Status::fmi2Error;
+        // Warnings and errors are always logged: the status alone does not say what failed.
+        let always = status >= fmi2Status::fmi2Warning;
         let enabled = self.on && Self::category_index(category).is_some_and(|i| self.categories[i]);
         if !(always || enabled) {
             return;
@@ -150,6 +151,8 @@ impl Material {
 /// Everything an FMU state holds: restoring it continues bit for bit.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FmuState {
+    /// The model's GUID: a state is set only into an instance of the model it came from.
+    pub guid: String,
     pub state: State,
     pub time: f64,
     pub start_time: f64,
@@ -159,6 +162,8 @@ pub struct FmuState {
     pub inputs: Vec<f64>,
     pub outputs: Vec<f64>,
     pub solver: Option<Snapshot>,
+    /// The surface maps' due times and counts (`None` while none are written).
+    pub maps: Option<super::surface_maps::MapsState>,
 }
 
 /// Cumulative energies at the start of a communication step, for step-averaged flows.
@@ -284,6 +289,9 @@ impl Instance {
     /// Back to the state right after instantiation.
     pub fn reset(&mut self) {
         self.state = State::Instantiated;
+        if let Some(m) = &mut self.maps {
+            m.stop();
+        }
         self.materials = Material::of_case(&self.base_case);
         for v in &self.variables {
             self.inputs[v.vr as usize] = match (v.causality, v.role) {
@@ -644,12 +652,14 @@ impl Instance {
         let t = solver.time();
         self.time = t;
         self.refresh_outputs(None)?;
+        let mut warnings = Vec::new();
         if let (Some(maps), Some(solver)) = (&mut self.maps, &self.solver) {
-            maps.start(&self.base_case, solver)
+            warnings = maps
+                .start(&self.base_case, solver, &self.name, self.stop_time)
                 .map_err(CallError::refused)?;
         }
         self.state = State::StepComplete;
-        Ok(())
+        map_warnings(warnings)
     }
 
     /// `fmi2GetString`: the one string variable, `surface_output_dir`.
@@ -668,9 +678,11 @@ impl Instance {
     }
 
     /// `fmi2SetString`: `surface_output_dir`, a fixed parameter (until initialisation ends).
+    /// Every value is checked before any is kept, so a refused call changes nothing.
     pub fn set_string(&mut self, vrs: &[fmi2ValueReference], values: &[fmi2String]) -> CallResult {
+        let mut checked = Vec::with_capacity(vrs.len());
         for (vr, &v) in vrs.iter().zip(values) {
-            let Some(m) = self.maps.as_mut().filter(|m| m.vr == *vr) else {
+            let Some(m) = self.maps.as_ref().filter(|m| m.vr == *vr) else {
                 return Err(unknown_string(*vr, &self.maps));
             };
             if self.state == State::StepComplete {
@@ -688,7 +700,10 @@ impl Instance {
             }
             // SAFETY: a non-null fmi2String is a NUL-terminated C string (the FMI contract).
             let text = unsafe { std::ffi::CStr::from_ptr(v) };
-            m.set(text).map_err(CallError::refused)?;
+            checked.push(m.check(text).map_err(CallError::refused)?);
+        }
+        if let (Some(m), Some(last)) = (self.maps.as_mut(), checked.pop()) {
+            m.set(last);
         }
         Ok(())
     }
@@ -742,7 +757,7 @@ impl Instance {
                 return Err(CallError::refused(format!(
                     "{} = {} rejected: expected {}",
                     v.name,
-                    Num(x),
+                    range.show(x),
                     range.describe()
                 )));
             }
@@ -754,6 +769,26 @@ impl Instance {
                         v.name,
                         Num(x)
                     )));
+                }
+            }
+            // A speed needs the wall: with a solver, its particles and the speed it holds
+            // (a change after initialisation is bounded by max_rpm_step); before one, the
+            // case's shapes, which reach at least as far as the particles will.
+            if let Role::WallRpm(p) = v.role {
+                let refused = match &self.solver {
+                    Some(solver) => solver
+                        .check_rotation_speed(
+                            &self.base_case.phases[p].name,
+                            x,
+                            self.state == State::StepComplete,
+                        )
+                        .err()
+                        .map(|e| e.to_string()),
+                    None => crate::solver::start_rotation_refused(&self.base_case, p, x)
+                        .map(|why| format!("{} = {} rpm rejected: {why}", v.name, Num(x))),
+                };
+                if let Some(message) = refused {
+                    return Err(CallError::refused(message));
                 }
             }
         }
@@ -914,13 +949,11 @@ impl Instance {
             &format!("step to t = {} in {substeps} substeps", Num(target)),
         );
         self.refresh_outputs(Some((&before, h)))?;
-        // A map that cannot be written costs the map, not the step.
-        if let (Some(maps), Some(solver)) = (&mut self.maps, &self.solver) {
-            if let Err(e) = maps.write_due(&self.base_case, solver) {
-                self.log(fmi2Status::fmi2Warning, "logStatusWarning", &e);
-            }
+        // A map that cannot be written costs the map, not the step: fmi2Warning.
+        match (&mut self.maps, &self.solver) {
+            (Some(maps), Some(solver)) => map_warnings(maps.write_due(&self.base_case, solver)),
+            _ => Ok(()),
         }
-        Ok(())
     }
 
     pub fn time(&self) -> f64 {
@@ -929,6 +962,7 @@ impl Instance {
 
     pub fn snapshot(&self) -> FmuState {
         FmuState {
+            guid: self.guid.clone(),
             state: self.state,
             time: self.time,
             start_time: self.start_time,
@@ -937,12 +971,22 @@ impl Instance {
             inputs: self.inputs.clone(),
             outputs: self.outputs.clone(),
             solver: self.solver.as_ref().map(Solver::snapshot),
+            maps: self.maps.as_ref().and_then(SurfaceMaps::state),
         }
     }
 
     /// Checks an FMU state's own values with the rules of the setters (the solver's part is
     /// checked by the solver): a state read back from bytes may have been edited.
     fn check_state(&self, s: &FmuState) -> Result<(), String> {
+        if s.guid != self.guid {
+            return Err(format!(
+                "the FMU state belongs to model {}, this is {}",
+                s.guid, self.guid
+            ));
+        }
+        if let Some(m) = &s.maps {
+            SurfaceMaps::check_state(&self.base_case, m)?;
+        }
         if s.inputs.len() != self.inputs.len()
             || s.outputs.len() != self.outputs.len()
             || s.materials.len() != self.materials.len()
@@ -1033,6 +1077,10 @@ impl Instance {
         self.time = s.time;
         self.outputs = s.outputs.clone();
         self.state = s.state;
+        // The maps written after the state are taken back: a retried step writes its own.
+        if let Some(m) = &mut self.maps {
+            m.restore(s.maps.as_ref());
+        }
         Ok(())
     }
 
@@ -1051,6 +1099,18 @@ impl Instance {
         self.state = s.state;
         Ok(())
     }
+}
+
+/// The warnings of the surface maps as the call's outcome: fmi2Warning with them all.
+fn map_warnings(warnings: Vec<String>) -> CallResult {
+    if warnings.is_empty() {
+        return Ok(());
+    }
+    Err(CallError {
+        status: fmi2Status::fmi2Warning,
+        message: warnings.join("; "),
+        breaks_instance: false,
+    })
 }
 
 fn unknown_string(vr: fmi2ValueReference, maps: &Option<SurfaceMaps>) -> CallError {

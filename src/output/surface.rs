@@ -138,6 +138,24 @@ impl SurfaceWriter {
         self.written
     }
 
+    /// Maps of output `k` in its series.
+    pub fn count(&self, k: usize) -> usize {
+        self.series[k].len()
+    }
+
+    /// Takes back the maps of output `k` past its first `n` (a rolled-back run): they leave
+    /// the series and their files are removed.
+    pub fn truncate(&mut self, dir: &Path, k: usize, n: usize) {
+        for vtp in self.series[k].truncate(n) {
+            let stem = vtp.trim_end_matches(".vtp");
+            for ext in ["vtp", "csv"] {
+                if std::fs::remove_file(dir.join(format!("{stem}.{ext}"))).is_ok() {
+                    self.written = self.written.saturating_sub(1);
+                }
+            }
+        }
+    }
+
     /// Writes map `k` of `frames` at `time` into `dir`: `surface_<name>_<nnnnn>.vtp` and
     /// `.csv`.
     pub fn write(

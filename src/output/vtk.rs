@@ -121,6 +121,8 @@ pub fn write_vtu(path: &Path, parts: &Particles, fields: &[Field]) -> io::Result
 pub struct Series {
     path: PathBuf,
     entries: Vec<(f64, String)>,
+    /// Entries the file on disk holds (`usize::MAX`: unknown, rewrite it whole).
+    on_disk: usize,
 }
 
 impl Series {
@@ -128,6 +130,7 @@ impl Series {
         Series {
             path,
             entries: Vec::new(),
+            on_disk: usize::MAX,
         }
     }
 
@@ -140,8 +143,71 @@ impl Series {
         self.entries.is_empty()
     }
 
+    /// Adds a file to the series. The `.pvd` on disk is appended to (its closing tags
+    /// rewritten behind the new entry), not rewritten whole: a long series costs the same
+    /// per file as a short one. Written whole the first time and after [`Self::truncate`].
     pub fn push(&mut self, time: f64, file_name: String) -> io::Result<()> {
         self.entries.push((time, file_name));
+        if self.on_disk >= 1 && self.on_disk.checked_add(1) == Some(self.entries.len()) && self.append_last().is_ok() {
+            self.on_disk = self.entries.len();
+            return Ok(());
+        }
+        self.write_whole()
+    }
+
+    /// Drops the entries past the first `n` (a rolled-back run) and returns their file
+    /// names; the `.pvd` is rewritten at the next push.
+    pub fn truncate(&mut self, n: usize) -> Vec<String> {
+        let gone = self.entries.split_off(n.min(self.entries.len()));
+        if !gone.is_empty() {
+            // Rewritten now; where that fails, whole at the next push.
+            self.on_disk = usize::MAX;
+            let _ = self.write_whole();
+        }
+        gone.into_iter().map(|(_, f)| f).collect()
+    }
+
+    fn data_set(w: &mut Writer<impl Write>, t: f64, f: &str) -> io::Result<()> {
+        let mut e = BytesStart::new("DataSet");
+        e.push_attribute(("timestep", format!("{t:e}").as_str()));
+        e.push_attribute(("part", "0"));
+        e.push_attribute(("file", f));
+        w.write_event(Event::Empty(e))?;
+        Ok(())
+    }
+
+    /// Writes the last entry in place of the closing tags and writes them again after it.
+    fn append_last(&self) -> io::Result<()> {
+        use std::io::{Read, Seek, SeekFrom};
+        let (t, f) = self.entries.last().expect("just pushed");
+        let mut file = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .open(&self.path)?;
+        let len = file.metadata()?.len();
+        let back = len.min(256);
+        file.seek(SeekFrom::Start(len - back))?;
+        let mut tail = Vec::new();
+        file.read_to_end(&mut tail)?;
+        let close = b"</Collection>";
+        let at = tail
+            .windows(close.len())
+            .rposition(|w| w == close)
+            .ok_or_else(|| io::Error::other("no closing tag"))?;
+        // From the start of the closing tag's line: its indentation goes with it.
+        let line = tail[..at].iter().rposition(|&b| b == b'\n').map_or(0, |k| k + 1);
+        let mut entry = Vec::new();
+        Self::data_set(&mut Writer::new(&mut entry), *t, f)?;
+        let mut out = b"  ".to_vec();
+        out.extend_from_slice(&entry);
+        out.push(b'\n');
+        out.extend_from_slice(&tail[line..]);
+        file.seek(SeekFrom::Start(len - back + line as u64))?;
+        file.write_all(&out)?;
+        file.flush()
+    }
+
+    fn write_whole(&mut self) -> io::Result<()> {
         super::write_atomic(&self.path, |out| {
             let mut w = Writer::new_with_indent(out, b' ', 1);
             w.write_event(Event::Decl(BytesDecl::new("1.0", None, None)))?;
@@ -151,15 +217,13 @@ impl Series {
             w.write_event(Event::Start(root))?;
             w.write_event(Event::Start(BytesStart::new("Collection")))?;
             for (t, f) in &self.entries {
-                let mut e = BytesStart::new("DataSet");
-                e.push_attribute(("timestep", format!("{t:e}").as_str()));
-                e.push_attribute(("part", "0"));
-                e.push_attribute(("file", f.as_str()));
-                w.write_event(Event::Empty(e))?;
+                Self::data_set(&mut w, *t, f)?;
             }
             w.write_event(Event::End(BytesEnd::new("Collection")))?;
             w.write_event(Event::End(BytesEnd::new("VTKFile")))?;
             Ok(())
-        })
+        })?;
+        self.on_disk = self.entries.len();
+        Ok(())
     }
 }

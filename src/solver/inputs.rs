@@ -351,3 +351,65 @@ impl Solver {
         Some(self.outer_area[self.case.phase_index(name)?])
     }
 }
+
+/// How far from its rotation axis the particles of wall phase `pi` can reach, from the case
+/// alone (its regions' shapes, before any particle is laid): the farthest point of each
+/// region of the phase, which is at most a spacing beyond its farthest particle. `None` for
+/// a phase that does not rotate, or one with particles from a CSV file (known only once
+/// they are read).
+pub fn tip_reach_bound(case: &crate::case::Case, pi: usize) -> Option<f64> {
+    use crate::case::Shape;
+    let Some(Motion::Rotation { center, axis, .. }) = &case.phases.get(pi)?.motion else {
+        return None;
+    };
+    let (a, b) = axis.plane();
+    let dim = case.simulation.dimension;
+    let off = |x: [f64; 3]| (x[a] - center[a]).hypot(x[b] - center[b]);
+    let mut reach = 0.0f64;
+    for r in case.regions.iter().filter(|r| r.phase == Some(pi)) {
+        let d = match &r.shape {
+            Shape::Csv { .. } => return None,
+            Shape::Sphere { center: c, radius } => off(*c) + radius,
+            Shape::Cylinder {
+                center: c,
+                radius,
+                axis: ca,
+                ..
+            } if dim == 2 || ca == axis => off(*c) + radius,
+            Shape::Stl { mesh, outside } => {
+                let skin = if *outside {
+                    r.shell.unwrap_or(0) as f64 * case.simulation.dx
+                } else {
+                    0.0
+                };
+                mesh.vertices.iter().map(|&v| off(v)).fold(0.0, f64::max) + skin
+            }
+            shape => {
+                let (lo, hi) = crate::geometry::shape_bounds(shape, dim);
+                let far = |k: usize| (lo[k] - center[k]).abs().max((hi[k] - center[k]).abs());
+                far(a).hypot(far(b))
+            }
+        };
+        reach = reach.max(d);
+    }
+    Some(reach)
+}
+
+/// Why wall phase `pi` of `case` cannot start at `rpm`, if it cannot, known from the case
+/// alone ([`tip_reach_bound`]): its tip would pass half the speed of sound. The solver's own
+/// check ([`Solver::check_rotation_speed`]) measures the particles, which reach no farther.
+pub fn start_rotation_refused(case: &crate::case::Case, pi: usize, rpm: f64) -> Option<String> {
+    let c0 = case.simulation.fluid.as_ref()?.sound_speed;
+    let reach = tip_reach_bound(case, pi)?;
+    let tip = (rpm * std::f64::consts::TAU / 60.0).abs() * reach;
+    (tip > 0.5 * c0).then(|| {
+        format!(
+            "the wall's tip ({} m from the axis, its regions' farthest point) would run at {} \
+             m/s, past half the case's speed of sound ({} m/s): raise simulation.sound_speed \
+             (or ref_velocity) for such speeds",
+            crate::Num(reach),
+            crate::Num(tip),
+            crate::Num(c0)
+        )
+    })
+}
