@@ -180,8 +180,30 @@ impl Mesh {
         let mut head = [0u8; 84];
         use std::io::{Read, Seek};
         let n_head = reader.read(&mut head).map_err(|e| e.to_string())?;
-        let ascii = head[..n_head.min(5)].eq_ignore_ascii_case(b"solid")
-            && std::str::from_utf8(&head[..n_head]).is_ok();
+        // An ASCII file starts with `solid` in any case, after a UTF-8 byte-order mark and
+        // white space if there are any (a binary header may start with `solid` too: it is
+        // ASCII only if its head is text).
+        let text_head = head[..n_head]
+            .strip_prefix(b"\xEF\xBB\xBF")
+            .unwrap_or(&head[..n_head]);
+        let start = text_head
+            .iter()
+            .position(|b| !b.is_ascii_whitespace())
+            .unwrap_or(text_head.len());
+        let ascii = text_head[start..]
+            .get(..5)
+            .is_some_and(|w| w.eq_ignore_ascii_case(b"solid"))
+            && {
+                // Text, not a binary count after an 80-byte header (the head may end inside
+                // a character: what is before it counts).
+                let h = &head[..n_head];
+                let valid = match std::str::from_utf8(h) {
+                    Ok(t) => Some(t),
+                    Err(e) if e.error_len().is_none() => std::str::from_utf8(&h[..e.valid_up_to()]).ok(),
+                    Err(_) => None,
+                };
+                valid.is_some_and(|t| t.chars().all(|c| !c.is_control() || c.is_ascii_whitespace()))
+            };
         if !ascii {
             if n_head < 84 {
                 return Err(format!(
@@ -200,7 +222,25 @@ impl Mesh {
         reader
             .seek(std::io::SeekFrom::Start(0))
             .map_err(|e| e.to_string())?;
-        let raw = stl_io::read_stl(&mut reader).map_err(|e| {
+        // stl_io reads the keywords in lower case, separated by spaces: an ASCII file is
+        // handed over so (without its byte-order mark; its numbers keep their value).
+        let read = if ascii {
+            let mut text = Vec::new();
+            reader.read_to_end(&mut text).map_err(|e| e.to_string())?;
+            let body = text.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(&text);
+            let body: Vec<u8> = body
+                .iter()
+                .map(|&b| match b {
+                    b'\t' => b' ',
+                    b => b.to_ascii_lowercase(),
+                })
+                .collect();
+            drop(text);
+            stl_io::read_stl(&mut std::io::Cursor::new(body))
+        } else {
+            stl_io::read_stl(&mut reader)
+        };
+        let raw = read.map_err(|e| {
             format!(
                 "cannot be read as STL ({}): {e}",
                 if ascii { "ASCII" } else { "binary" }
@@ -239,6 +279,8 @@ impl Mesh {
         let (flo, fhi) = bounding_box(&file_vertices);
         check_triangles(&file_vertices, &triangles, norm(sub(fhi, flo)))?;
         check_edges(&file_vertices, &triangles)?;
+        // Each connected shell faces outward on its own, and no two shells cross or nest.
+        orient_shells(&file_vertices, &mut triangles)?;
         let vertices: Vec<[f64; 3]> = file_vertices.iter().map(|&v| placement.apply(v)).collect();
         if let Some(k) = vertices
             .iter()
@@ -273,13 +315,8 @@ impl Mesh {
                 point(hi)
             ));
         }
-        if volume < 0.0 {
-            // Every triangle faces inward (the check above found them consistent): turn them.
-            for t in &mut triangles {
-                t.swap(1, 2);
-            }
-            volume = -volume;
-        }
+        // Every shell faces outward (`orient_shells`): the volume is positive.
+        volume = volume.abs();
         let tree = TriMesh::with_flags(
             vertices.iter().map(|&p| v3(p)).collect(),
             triangles.clone(),
@@ -342,6 +379,167 @@ fn bounding_box(vertices: &[[f64; 3]]) -> ([f64; 3], [f64; 3]) {
             )
         },
     )
+}
+
+/// Signed volume enclosed by `triangles` (positive when they face outward).
+fn signed_volume(vertices: &[[f64; 3]], triangles: &[[u32; 3]], about: [f64; 3]) -> f64 {
+    triangles
+        .iter()
+        .map(|t| {
+            let [a, b, c] = t.map(|i| vertices[i as usize]);
+            let n = cross(sub(b, a), sub(c, a));
+            let a0 = sub(a, about);
+            (a0[0] * n[0] + a0[1] * n[1] + a0[2] * n[2]) / 6.0
+        })
+        .sum()
+}
+
+/// Splits a closed mesh into its connected shells (triangles joined through shared
+/// vertices), turns each shell that faces inward, and refuses shells that cross each other
+/// or lie inside one another: the fill's inside test is that of one closed, outward
+/// surface, and for two solids that overlap or nest it would fill neither their union nor
+/// their difference. Messages name the shell (its number, triangle count and box, in the
+/// file's units).
+fn orient_shells(vertices: &[[f64; 3]], triangles: &mut [[u32; 3]]) -> Result<(), String> {
+    // Union-find over the vertices.
+    let mut parent: Vec<u32> = (0..vertices.len() as u32).collect();
+    fn root(parent: &mut [u32], mut v: u32) -> u32 {
+        while parent[v as usize] != v {
+            parent[v as usize] = parent[parent[v as usize] as usize];
+            v = parent[v as usize];
+        }
+        v
+    }
+    for t in triangles.iter() {
+        for k in 1..3 {
+            let (a, b) = (root(&mut parent, t[0]), root(&mut parent, t[k]));
+            if a != b {
+                parent[a.max(b) as usize] = a.min(b);
+            }
+        }
+    }
+    let mut shell_of: rustc_hash::FxHashMap<u32, usize> = Default::default();
+    let mut shells: Vec<Vec<usize>> = Vec::new();
+    for (i, t) in triangles.iter().enumerate() {
+        let r = root(&mut parent, t[0]);
+        let k = *shell_of.entry(r).or_insert_with(|| {
+            shells.push(Vec::new());
+            shells.len() - 1
+        });
+        shells[k].push(i);
+    }
+    let n = shells.len();
+    let tris = |k: usize, triangles: &[[u32; 3]]| -> Vec<[u32; 3]> {
+        shells[k].iter().map(|&i| triangles[i]).collect()
+    };
+    let boxes: Vec<([f64; 3], [f64; 3])> = (0..n)
+        .map(|k| {
+            let pts: Vec<[f64; 3]> = tris(k, triangles)
+                .iter()
+                .flatten()
+                .map(|&v| vertices[v as usize])
+                .collect();
+            bounding_box(&pts)
+        })
+        .collect();
+    let name = |k: usize| {
+        if n == 1 {
+            "the surface".to_string()
+        } else {
+            format!(
+                "shell {} of {n} ({} triangles, from {} to {} in the file's units)",
+                k + 1,
+                shells[k].len(),
+                point(boxes[k].0),
+                point(boxes[k].1)
+            )
+        }
+    };
+    for k in 0..n {
+        let v = signed_volume(vertices, &tris(k, triangles), boxes[k].0);
+        if !v.is_normal() {
+            return Err(format!(
+                "{} encloses no volume ({} in the file's units): a closed surface of zero \
+                 thickness",
+                name(k),
+                crate::Num(v)
+            ));
+        }
+        if v < 0.0 {
+            // An inward-facing shell (an export's flipped body): turned on its own.
+            for &i in &shells[k] {
+                triangles[i].swap(1, 2);
+            }
+        }
+    }
+    if n == 1 {
+        return Ok(());
+    }
+    // Shells whose boxes overlap may cross or nest: test those pairs with parry's queries
+    // (the surfaces' intersection, then a point of one inside the other).
+    let overlap = |a: usize, b: usize| (0..3).all(|x| boxes[a].0[x] <= boxes[b].1[x] && boxes[b].0[x] <= boxes[a].1[x]);
+    let mut meshes: Vec<Option<TriMesh>> = (0..n).map(|_| None).collect();
+    let mut mesh_of = |k: usize, triangles: &[[u32; 3]]| -> Result<TriMesh, String> {
+        if let Some(m) = &meshes[k] {
+            return Ok(m.clone());
+        }
+        let mut local: rustc_hash::FxHashMap<u32, u32> = Default::default();
+        let mut pts = Vec::new();
+        let idx: Vec<[u32; 3]> = tris(k, triangles)
+            .iter()
+            .map(|t| {
+                t.map(|v| {
+                    *local.entry(v).or_insert_with(|| {
+                        pts.push(v3(vertices[v as usize]));
+                        pts.len() as u32 - 1
+                    })
+                })
+            })
+            .collect();
+        let m = TriMesh::with_flags(pts, idx, TriMeshFlags::ORIENTED)
+            .map_err(|e| format!("{} cannot be indexed: {e:?}", name(k)))?;
+        meshes[k] = Some(m.clone());
+        Ok(m)
+    };
+    for a in 0..n {
+        for b in a + 1..n {
+            if !overlap(a, b) {
+                continue;
+            }
+            let (ma, mb) = (mesh_of(a, triangles)?, mesh_of(b, triangles)?);
+            let id = parry3d_f64::math::Pose::identity();
+            let crossing = parry3d_f64::query::intersection_test(&id, &ma, &id, &mb)
+                .map_err(|e| format!("cannot compare {} with {}: {e:?}", name(a), name(b)))?
+                .intersecting;
+            if crossing {
+                return Err(format!(
+                    "{} and {} cross each other: the solids overlap, and their fill would be \
+                     neither their union nor their difference (merge them into one closed \
+                     surface in the export)",
+                    name(a),
+                    name(b)
+                ));
+            }
+            let inside = |m: &TriMesh, p: [f64; 3]| m.project_local_point(v3(p), false).is_inside;
+            let pa = vertices[triangles[shells[a][0]][0] as usize];
+            let pb = vertices[triangles[shells[b][0]][0] as usize];
+            let (inner, outer) = if inside(&mb, pa) {
+                (a, b)
+            } else if inside(&ma, pb) {
+                (b, a)
+            } else {
+                continue;
+            };
+            return Err(format!(
+                "{} lies inside {}: a body nested in another (a cavity, or a part inside a \
+                 part) is not one solid: give the inner body its own region (regions later in \
+                 the case take their points from earlier ones)",
+                name(inner),
+                name(outer)
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Refuses zero-area triangles (area below 1e-12 of the mesh's size squared: repeated or

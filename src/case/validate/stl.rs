@@ -13,6 +13,12 @@ use crate::case::{Phase, Region, Shape, Simulation};
 use crate::geometry::stl::{Mesh, Placement, SharedMesh};
 use crate::surface_map::SurfaceOutput;
 
+/// Longest surface-output name: its files' names must stay within 255 bytes.
+pub const MAX_MAP_NAME: usize = 200;
+
+/// Largest `translate` component of an STL placement [m].
+pub const MAX_TRANSLATE: f64 = 1e9;
+
 /// `units`, `translate`, `rotate` of the table at `key` (`region[2]`, `surface_output[0]`).
 pub(super) fn placement(
     r: &Reporter,
@@ -45,6 +51,20 @@ pub(super) fn placement(
     }
     if let Some(t) = translate {
         p.translate = r.vector(t, &format!("{key}.translate"), 3)?;
+        // A part is placed in its domain: a shift past 1e9 m (the Moon's orbit is 4e8 m) is
+        // a unit or sign mistake, and would round the part's own coordinates away.
+        if let Some(c) = p.translate.iter().find(|c| c.abs() > MAX_TRANSLATE) {
+            return Err(r.at(
+                span(t),
+                format!("{key}.translate"),
+                format!(
+                    "{} m is not allowed: expected each component within ±{} m (metres, \
+                     after `units`)",
+                    crate::Num(*c),
+                    crate::Num(MAX_TRANSLATE)
+                ),
+            ));
+        }
     }
     if let Some(rot) = rotate {
         let k = format!("{key}.rotate");
@@ -288,6 +308,19 @@ pub(super) fn surface_output(
         None => phases[phase].name.clone(),
     };
     let safe = super::plain_name(&name);
+    // Its files are `surface_<name>_<nnnnn>.vtp` (and `.tmp` while written): a file name
+    // has at most 255 bytes on the common file systems.
+    if name.len() > MAX_MAP_NAME {
+        return Err(r.at(
+            g.name.as_ref().map_or(Some(o.span()), span),
+            format!("{key}.name"),
+            format!(
+                "is {} characters long: at most {MAX_MAP_NAME} (it names the map's files, \
+                 surface_<name>_00000.vtp)",
+                name.len()
+            ),
+        ));
+    }
     if !safe || earlier.iter().any(|e| e.name == name) {
         return Err(r.at(
             g.name.as_ref().map_or(Some(o.span()), span),
