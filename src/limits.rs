@@ -98,6 +98,20 @@ impl Range {
         )
     }
 
+    /// `x` for a message about this range: short, unless that would print a value just
+    /// past a bound as the bound itself (then every digit: `1.0000000000000002e9`).
+    pub fn show(&self, x: f64) -> String {
+        let short = crate::Num(x).to_string();
+        let blurred = [self.lo, self.hi]
+            .iter()
+            .any(|&b| b != x && crate::Num(b).to_string() == short);
+        if blurred {
+            format!("{x:e}")
+        } else {
+            short
+        }
+    }
+
     /// `Ok(x)` inside the range, otherwise the message "`x` is outside ...".
     pub fn check(&self, x: f64) -> Result<f64, String> {
         if self.contains(x) {
@@ -105,7 +119,7 @@ impl Range {
         } else {
             Err(format!(
                 "{} is not allowed: expected {}",
-                crate::Num(x),
+                self.show(x),
                 self.describe()
             ))
         }
@@ -194,6 +208,12 @@ mod tests {
         let msg = HEAT_COND.check(1e308).unwrap_err();
         assert!(msg.contains("1e308") && msg.contains("W/m/K"), "{msg}");
         assert_eq!(TEMPERATURE.describe(), "a value in (0, 100000] K");
+        // Just past a bound: not printed as the bound.
+        let past = f64::from_bits(1e9f64.to_bits() + 1);
+        let r = Range::closed(0.0, 1e9, "");
+        let msg = r.check(past).unwrap_err();
+        assert!(msg.starts_with("1.0000000000000001e9 is not allowed"), "{msg}");
+        assert_eq!(r.show(5e8), "500000000");
     }
 
     #[test]

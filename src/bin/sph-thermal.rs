@@ -524,6 +524,20 @@ fn bench(
     );
     for path in &cases {
         let case = Case::load(path)?;
+        // The timed loop is one call of `steps` steps: the case's substep budget bounds it
+        // as it bounds any other call (a typo of 20 digits would never end).
+        if let Some(n) = steps {
+            let most = case.limits.max_substeps;
+            if n > most {
+                return Err(format!(
+                    "--steps {n} is past {}'s limits.max_substeps = {most} (or the environment \
+                     variable {}): time fewer steps, or raise the limit",
+                    path.display(),
+                    sph_thermal::limits::Limits::ENV_SUBSTEPS
+                )
+                .into());
+            }
+        }
         let name = path.file_stem().unwrap_or_default().to_string_lossy();
         for &threads in counts {
             let pool = rayon::ThreadPoolBuilder::new()

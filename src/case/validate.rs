@@ -170,6 +170,29 @@ fn referenced_file(
             format!("{} does not exist or is not a file", path.display()),
         ));
     }
+    if ctx.confined {
+        // By what the path resolves to, not its text: a symbolic link inside the folder
+        // may point out of it.
+        let real = path.canonicalize().ok();
+        let root = ctx.base_dir.canonicalize().ok();
+        let within = matches!((&real, &root), (Some(p), Some(b)) if p.starts_with(b));
+        if !within {
+            return Err(r.at(
+                span(file),
+                key,
+                format!(
+                    "{:?} resolves to {}, outside the resources folder {} (a symbolic link out \
+                     of it): a packed case may only refer to files in its own resources folder",
+                    file.get_ref(),
+                    real.map_or("an unknown place".into(), |p| p.display().to_string()),
+                    root.map_or_else(
+                        || ctx.base_dir.display().to_string(),
+                        |p| p.display().to_string()
+                    )
+                ),
+            ));
+        }
+    }
     ctx.locate(key.clone(), file.span());
     ctx.files.push(super::FileRef {
         key,
