@@ -459,3 +459,36 @@ fn read_ids(path: &std::path::Path) -> Vec<u32> {
         .map(|c| u32::from_le_bytes(c.try_into().unwrap()))
         .collect()
 }
+
+#[test]
+fn a_fifo_as_case_file_is_refused_not_waited_on() {
+    let dir = tempfile::tempdir().unwrap();
+    let fifo = dir.path().join("case.toml");
+    let made = Command::new("mkfifo").arg(&fifo).status().unwrap();
+    assert!(made.success());
+    for verb in ["check", "run", "bench"] {
+        let t = std::time::Instant::now();
+        let err = stderr_of_failure(tool().arg(verb).arg(&fifo));
+        assert!(
+            err.contains("is not a regular file") && err.contains("case.toml"),
+            "{verb}: {err}"
+        );
+        assert!(t.elapsed().as_secs() < 20, "{verb} waited");
+    }
+}
+
+#[test]
+fn bench_steps_are_bounded_by_the_substep_budget() {
+    let t = std::time::Instant::now();
+    let err = stderr_of_failure(tool().args([
+        "bench",
+        "--steps",
+        "18446744073709551615",
+        "examples/slab.toml",
+    ]));
+    assert!(
+        err.contains("--steps 18446744073709551615") && err.contains("limits.max_substeps"),
+        "{err}"
+    );
+    assert!(t.elapsed().as_secs() < 20);
+}

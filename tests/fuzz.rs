@@ -13,6 +13,7 @@
 //! `SPH_FUZZ_SECONDS` sets the time per target (default 12 s); `SPH_FUZZ_SEED` the seed
 //! (default fixed, so CI is reproducible).
 
+use std::ffi::CString;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
 use std::sync::mpsc;
@@ -362,6 +363,7 @@ fn generated_case(rng: &mut fastrand::Rng) -> String {
             t += "evolve_temp = true\n";
         }
     }
+    let moving = t.contains("fluid_dynamics = true");
     for _ in 0..rng.usize(1..4) {
         let p = rng.usize(0..phases);
         let a = size * pick(rng, &[0.0, 0.1, 0.25]);
@@ -384,6 +386,48 @@ fn generated_case(rng: &mut fastrand::Rng) -> String {
                 v(b)
             ),
         };
+    }
+    // Inlets (and an outlet) of any size and place: buffers that overlap, leave the
+    // domain, pass the budget alone or together, sit inside a region or off its lattice.
+    if moving || rng.u8(0..8) == 0 {
+        for k in 0..rng.usize(0..3) {
+            let mut c = v(size * pick(rng, &[0.5, 0.25, 0.9, 0.0, 1.5]));
+            c[dim - 1] = size * pick(rng, &[0.9, 0.5, 0.75, 1.0]) + dx * pick(rng, &[0.0, 0.5, 0.25]);
+            let mut normal = v(0.0);
+            normal[dim - 1] = pick(rng, &[-1.0, 1.0, 0.0]);
+            normal[0] += pick(rng, &[0.0, 0.0, 0.3, 1e-300]);
+            let w = size * pick(rng, &[0.1, 0.3, 1e-6, 1e3, 0.02]);
+            let patch = if dim == 2 {
+                format!("width = {w}\n")
+            } else if rng.bool() {
+                format!("radius = {}\n", 0.5 * w)
+            } else {
+                format!("width = {w}\nheight = {w}\nwidth_axis = [1.0, 0.0, 0.0]\n")
+            };
+            t += &format!(
+                "[[inlet]]\nname = \"in{k}\"\nphase = \"p0\"\ncenter = {c:?}\nnormal = {normal:?}\n{patch}mass_flow = {}\ntemperature = {}\n{}",
+                pick(rng, &[0.01, 0.0, 1.0, 1e6]),
+                pick(rng, &[300.0, 0.0, 1e5]),
+                if rng.u8(0..3) == 0 {
+                    format!("layers = {}\n", rng.i64(-1..25))
+                } else {
+                    String::new()
+                }
+            );
+        }
+        if rng.bool() {
+            t += &format!(
+                "[[outlet]]\nname = \"out\"\nlo = {:?}\nhi = {:?}\n",
+                v(0.0),
+                v(size * pick(rng, &[0.1, 0.5, 1.0]))
+            );
+        }
+        if rng.u8(0..3) == 0 {
+            t += &format!(
+                "[limits]\nmax_bytes = {}\n",
+                pick(rng, &[1e5, 1e6, 1e7, 1e3])
+            );
+        }
     }
     t
 }
@@ -526,6 +570,47 @@ fn mutate_stl(rng: &mut fastrand::Rng, base: &[u8]) -> Vec<u8> {
     b
 }
 
+/// An STL that is not one mutated gear: ASCII with upper-case keywords, tabs, a byte-order
+/// mark or cut short; several shells, inward, crossing, nested or apart; parts far smaller
+/// or larger than the spacing (all in millimetres, in the 0.4 m box of [`stl_case`]).
+fn stl_variant(rng: &mut fastrand::Rng) -> Vec<u8> {
+    use common::meshes::{cuboid, Mesh};
+    let mut shells: Vec<Mesh> = Vec::new();
+    for _ in 0..rng.usize(1..4) {
+        let lo = [50.0, 100.0, 150.0, 190.0, 0.0][rng.usize(0..5)];
+        let size = [60.0, 100.0, 1e-3, 1e-20, 39.0, 20.0][rng.usize(0..6)];
+        let (v, mut f) = cuboid([lo, lo, lo], [lo + size, lo + size, lo + size], rng.usize(1..3));
+        if rng.u8(0..3) == 0 {
+            for t in &mut f {
+                t.swap(1, 2);
+            }
+        }
+        shells.push((v, f));
+    }
+    let (mut v, mut f) = (Vec::new(), Vec::new());
+    for (sv, sf) in shells {
+        let n = v.len() as u32;
+        v.extend(sv);
+        f.extend(sf.into_iter().map(|t| t.map(|i| i + n)));
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("v.stl");
+    if rng.bool() {
+        common::meshes::write_binary(&path, &(v, f));
+        return std::fs::read(&path).unwrap();
+    }
+    common::meshes::write_ascii(&path, &(v, f));
+    let mut text = std::fs::read_to_string(&path).unwrap();
+    match rng.u8(0..5) {
+        0 => text = text.to_uppercase(),
+        1 => text = text.replace(' ', "\t"),
+        2 => text = format!("\u{feff}{text}"),
+        3 => text.truncate(rng.usize(0..text.len())),
+        _ => text = text.replace("vertex", "VERTEX").replace("\n", "\r\n"),
+    }
+    text.into_bytes()
+}
+
 #[test]
 fn fuzz_stl_files() {
     small_limits();
@@ -540,10 +625,10 @@ fn fuzz_stl_files() {
         n += 1;
         let sub = dir.path().join(format!("{n}"));
         std::fs::create_dir_all(&sub).unwrap();
-        let bytes = if n == 1 {
-            base.clone()
-        } else {
-            mutate_stl(&mut rng, &base)
+        let bytes = match (n, rng.u8(0..4)) {
+            (1, _) => base.clone(),
+            (_, 0) => stl_variant(&mut rng),
+            _ => mutate_stl(&mut rng, &base),
         };
         std::fs::write(sub.join("part.stl"), &bytes).unwrap();
         let (text, at) = stl_case(&sub);
@@ -782,6 +867,7 @@ unsafe fn random_call(
     c: fmi2Component,
     t: &mut f64,
     n: u32,
+    maps: &Path,
 ) -> fmi2Status {
     let reals = [
         0.0,
@@ -802,7 +888,7 @@ unsafe fn random_call(
         rng.u32(0..n)
     };
     unsafe {
-        match rng.u8(0..16) {
+        match rng.u8(0..19) {
             0 => fmi2SetupExperiment(c, rng.i32(0..2), 0.0, *t, rng.i32(0..2), *t + x.abs()),
             1 => fmi2EnterInitializationMode(c),
             2 => fmi2ExitInitializationMode(c),
@@ -841,12 +927,46 @@ unsafe fn random_call(
                 fmi2GetStatus(c, rng.i32(0..5), &mut s)
             }
             14 => fmi2CancelStep(c),
+            // The maps' folder (its value reference is the first after the Reals): a good
+            // one, one shared by name, none, a bad one, and a call that mixes good and bad.
+            16 => {
+                let dirs = [
+                    CString::new(maps.to_str().unwrap()).unwrap(),
+                    CString::new("").unwrap(),
+                    CString::new("/proc/no/such/folder").unwrap(),
+                ];
+                let d = &dirs[rng.usize(0..dirs.len())];
+                let bad = [0xffu8, 0];
+                let values = [d.as_ptr(), bad.as_ptr() as *const std::ffi::c_char];
+                let k = rng.usize(1..3);
+                fmi2SetString(c, [n, n].as_ptr(), k, values.as_ptr())
+            }
+            17 => {
+                // Two values, the second perhaps refused: all or nothing.
+                let y = reals[rng.usize(0..reals.len())];
+                let other = rng.u32(0..n);
+                fmi2SetReal(c, [vr, other].as_ptr(), 2, [x, y].as_ptr())
+            }
             _ => {
                 let mut v = 0.0;
                 fmi2GetRealStatus(c, rng.i32(0..5), &mut v)
             }
         }
     }
+}
+
+/// The call sequences' case with a surface map (its STL is written into each FMU).
+const MAPPED: &str = "<a block in oil, mapped>";
+
+fn mapped_case() -> String {
+    "[simulation]\ndimension = 3\ndx = 0.02\nend_time = 10.0\nenergy_transport = true\n\
+        [domain]\nlo = [0.0, 0.0, 0.0]\nhi = [0.2, 0.2, 0.2]\n\
+        [[phase]]\nname = \"oil\"\ntype = \"FLUID\"\nrho_0 = 850.0\ntemp_0 = 300.0\nheat_cap = 2000.0\nheat_cond = 0.15\n\
+        [[phase]]\nname = \"block\"\ntype = \"WALL\"\nrho_0 = 7800.0\ntemp_0 = 400.0\nheat_cap = 500.0\nheat_cond = 40.0\n\
+        [[region]]\nphase = \"oil\"\nshape = \"box\"\nlo = [0.0, 0.0, 0.0]\nhi = [0.2, 0.2, 0.2]\n\
+        [[region]]\nphase = \"block\"\nshape = \"stl\"\nfile = \"block.stl\"\n\
+        [[surface_output]]\nphase = \"block\"\ninterval = 0.01\n"
+        .to_string()
 }
 
 static CALLS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
@@ -861,24 +981,44 @@ fn fuzz_fmi_call_sequences() {
         "examples/emotor_cooling.toml",
         "tests/cases/rotor_2d.toml",
         "tests/cases/pipe_2d.toml",
+        MAPPED,
     ];
     let t0 = Instant::now();
     while t0.elapsed() < budget() {
         let path = cases[rng.usize(0..cases.len())];
-        let text = std::fs::read_to_string(Path::new(ROOT).join(path)).unwrap();
-        let n = variable_count(&text);
+        let text = if path == MAPPED {
+            mapped_case()
+        } else {
+            std::fs::read_to_string(Path::new(ROOT).join(path)).unwrap()
+        };
+        let n = if path == MAPPED {
+            let dir = tempfile::tempdir().unwrap();
+            common::meshes::write_binary(
+                &dir.path().join("block.stl"),
+                &common::meshes::cuboid([0.05; 3], [0.13, 0.15, 0.11], 2),
+            );
+            let case = Case::from_toml(&text, "<fuzz>", dir.path()).unwrap();
+            sph_thermal::fmi2::variables::variables(&case).len() as u32
+        } else {
+            variable_count(&text)
+        };
         let seed = rng.u64(..);
         let input = format!("{path} seed {seed}").into_bytes();
         trial(&mut tally, "calls", &input, move || {
             let mut rng = fastrand::Rng::with_seed(seed);
             let f = fmu_of(&text);
+            common::meshes::write_binary(
+                &f._dir.path().join("resources/block.stl"),
+                &common::meshes::cuboid([0.05; 3], [0.13, 0.15, 0.11], 2),
+            );
+            let maps = f._dir.path().join("maps");
             unsafe {
                 let c = instantiate(&f);
                 assert!(!c.is_null());
                 let mut t = 0.0;
                 let mut errors = 0;
                 for _ in 0..40 {
-                    let s = random_call(&mut rng, c, &mut t, n);
+                    let s = random_call(&mut rng, c, &mut t, n, &maps);
                     assert_ne!(s, fmi2Fatal, "a call ended fatally (a caught panic)");
                     CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                     if s == fmi2Error {
