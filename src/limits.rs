@@ -212,7 +212,10 @@ mod tests {
         let past = f64::from_bits(1e9f64.to_bits() + 1);
         let r = Range::closed(0.0, 1e9, "");
         let msg = r.check(past).unwrap_err();
-        assert!(msg.starts_with("1.0000000000000001e9 is not allowed"), "{msg}");
+        assert!(
+            msg.starts_with("1.0000000000000001e9 is not allowed"),
+            "{msg}"
+        );
         assert_eq!(r.show(5e8), "500000000");
     }
 

@@ -392,7 +392,8 @@ fn generated_case(rng: &mut fastrand::Rng) -> String {
     if moving || rng.u8(0..8) == 0 {
         for k in 0..rng.usize(0..3) {
             let mut c = v(size * pick(rng, &[0.5, 0.25, 0.9, 0.0, 1.5]));
-            c[dim - 1] = size * pick(rng, &[0.9, 0.5, 0.75, 1.0]) + dx * pick(rng, &[0.0, 0.5, 0.25]);
+            c[dim - 1] =
+                size * pick(rng, &[0.9, 0.5, 0.75, 1.0]) + dx * pick(rng, &[0.0, 0.5, 0.25]);
             let mut normal = v(0.0);
             normal[dim - 1] = pick(rng, &[-1.0, 1.0, 0.0]);
             normal[0] += pick(rng, &[0.0, 0.0, 0.3, 1e-300]);
@@ -579,7 +580,11 @@ fn stl_variant(rng: &mut fastrand::Rng) -> Vec<u8> {
     for _ in 0..rng.usize(1..4) {
         let lo = [50.0, 100.0, 150.0, 190.0, 0.0][rng.usize(0..5)];
         let size = [60.0, 100.0, 1e-3, 1e-20, 39.0, 20.0][rng.usize(0..6)];
-        let (v, mut f) = cuboid([lo, lo, lo], [lo + size, lo + size, lo + size], rng.usize(1..3));
+        let (v, mut f) = cuboid(
+            [lo, lo, lo],
+            [lo + size, lo + size, lo + size],
+            rng.usize(1..3),
+        );
         if rng.u8(0..3) == 0 {
             for t in &mut f {
                 t.swap(1, 2);

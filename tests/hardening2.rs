@@ -40,7 +40,11 @@ fn vr(text: &str, name: &str) -> u32 {
 /// a `[[inlet]]` table's body), in a domain `width` m wide and 20 mm high, periodic along x
 /// when the pool spans it, with `extra` appended (limits, outlets).
 fn jets_in(width: f64, pool: f64, inlets: &[String], extra: &str) -> String {
-    let periodic = if pool == width { "periodic = [true, false]\n" } else { "" };
+    let periodic = if pool == width {
+        "periodic = [true, false]\n"
+    } else {
+        ""
+    };
     let mut s = format!(
         "[simulation]\ndimension = 2\ndx = 0.001\nend_time = 1.0\nenergy_transport = true\n\
          fluid_dynamics = true\ngravity = [0.0, -9.81]\nsound_speed = 5.0\n\
@@ -143,14 +147,21 @@ fn buffers_that_pass_the_estimate_but_not_the_count_name_the_set_up_not_inflow()
     let text = jets(0.03, &[jet(0.02, 0.008)], "");
     let case = case_of(&text).unwrap();
     let n = Solver::new(case).unwrap().particles().len();
-    let tight = jets(0.03, &[jet(0.02, 0.008)], &format!("[limits]\nmax_particles = {}\n", n - 1));
+    let tight = jets(
+        0.03,
+        &[jet(0.02, 0.008)],
+        &format!("[limits]\nmax_particles = {}\n", n - 1),
+    );
     let e = match Solver::new(case_of(&tight).unwrap()) {
         Ok(_) => panic!("accepted"),
         Err(e) => e.to_string(),
     };
     println!("{e}");
     assert!(!e.contains("inflow"), "{e}");
-    assert!(e.contains("limits.max_particles") && e.contains("particles"), "{e}");
+    assert!(
+        e.contains("limits.max_particles") && e.contains("particles"),
+        "{e}"
+    );
 }
 
 // ---- 2. Inflow within the byte budget ----------------------------------------------------
@@ -220,7 +231,10 @@ fn a_refused_set_real_changes_no_value_of_the_call() {
             fmi2SetReal(c, both.as_ptr(), 2, [400.0, 20000.0].as_ptr()),
             fmi2Error
         );
-        assert_eq!(fmi2SetReal(c, [rpm].as_ptr(), 1, [250.0].as_ptr()), fmi2Error);
+        assert_eq!(
+            fmi2SetReal(c, [rpm].as_ptr(), 1, [250.0].as_ptr()),
+            fmi2Error
+        );
         // A start speed within the tip bound is taken, and initialisation then succeeds.
         assert_eq!(fmi2SetReal(c, [rpm].as_ptr(), 1, [150.0].as_ptr()), fmi2OK);
         assert_eq!(fmi2EnterInitializationMode(c), fmi2OK);
@@ -235,9 +249,15 @@ fn a_refused_set_real_changes_no_value_of_the_call() {
         assert_eq!(get(c, t), 300.0, "stator.T unchanged");
         assert_eq!(get(c, rpm), 150.0);
         // The tip speed, a change within the step bound.
-        assert_eq!(fmi2SetReal(c, both.as_ptr(), 2, [400.0, 199.0].as_ptr()), fmi2Error);
+        assert_eq!(
+            fmi2SetReal(c, both.as_ptr(), 2, [400.0, 199.0].as_ptr()),
+            fmi2Error
+        );
         assert_eq!(get(c, t), 300.0);
-        assert_eq!(fmi2SetReal(c, both.as_ptr(), 2, [400.0, 160.0].as_ptr()), fmi2OK);
+        assert_eq!(
+            fmi2SetReal(c, both.as_ptr(), 2, [400.0, 160.0].as_ptr()),
+            fmi2OK
+        );
         assert_eq!(get(c, t), 400.0);
         assert_eq!(fmi2DoStep(c, 0.0, 0.01, 1), fmi2OK);
         fmi2FreeInstance(c);
@@ -400,7 +420,10 @@ fn the_map_series_is_appended_and_bounded_by_the_experiment() {
     assert!(pvd.trim_end().ends_with("</VTKFile>"), "{pvd}");
     assert_eq!(pvd.matches("</Collection>").count(), 1, "{pvd}");
     for k in 0..13 {
-        assert!(pvd.contains(&format!("file=\"surface_block_{k:05}.vtp\"")), "{pvd}");
+        assert!(
+            pvd.contains(&format!("file=\"surface_block_{k:05}.vtp\"")),
+            "{pvd}"
+        );
     }
 }
 
@@ -433,7 +456,8 @@ fn two_instances_cannot_share_one_map_folder() {
         let (b, s) = block_in(&f, &out, None);
         assert_eq!(s, fmi2Error, "the second is refused");
         // It stays usable: another folder, and it runs.
-        let dir_vr = variables(&case_in(&f._dir.path().join("resources"), BLOCK).unwrap()).len() as u32;
+        let dir_vr =
+            variables(&case_in(&f._dir.path().join("resources"), BLOCK).unwrap()).len() as u32;
         let other = CString::new(tmp.path().join("own").to_str().unwrap()).unwrap();
         assert_eq!(
             fmi2SetString(b, [dir_vr].as_ptr(), 1, [other.as_ptr()].as_ptr()),
@@ -461,13 +485,26 @@ fn set_string_keeps_nothing_of_a_refused_call() {
         let c = instantiate(&f);
         let vrs = [dir_vr, dir_vr];
         let values = [good.as_ptr(), bad.as_ptr() as *const std::ffi::c_char];
-        assert_eq!(fmi2SetString(c, vrs.as_ptr(), 2, values.as_ptr()), fmi2Error);
+        assert_eq!(
+            fmi2SetString(c, vrs.as_ptr(), 2, values.as_ptr()),
+            fmi2Error
+        );
         assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), fmi2OK);
         assert_eq!(fmi2EnterInitializationMode(c), fmi2OK);
-        assert_eq!(fmi2SetString(c, vrs.as_ptr(), 2, values.as_ptr()), fmi2Error);
+        assert_eq!(
+            fmi2SetString(c, vrs.as_ptr(), 2, values.as_ptr()),
+            fmi2Error
+        );
         let mut got = [std::ptr::null::<std::ffi::c_char>()];
-        assert_eq!(fmi2GetString(c, [dir_vr].as_ptr(), 1, got.as_mut_ptr()), fmi2OK);
-        assert_eq!(std::ffi::CStr::from_ptr(got[0]).to_bytes(), b"", "neither was kept");
+        assert_eq!(
+            fmi2GetString(c, [dir_vr].as_ptr(), 1, got.as_mut_ptr()),
+            fmi2OK
+        );
+        assert_eq!(
+            std::ffi::CStr::from_ptr(got[0]).to_bytes(),
+            b"",
+            "neither was kept"
+        );
         fmi2FreeInstance(c);
     }
 }
@@ -501,7 +538,9 @@ fn flipped((v, f): Mesh) -> Mesh {
 fn fill(dir: &Path, file: &str, mesh: &Mesh, keys: &str) -> Result<usize, String> {
     write_binary(&dir.join(file), mesh);
     let case = case_in(dir, &stl_case(file, keys))?;
-    geometry::generate(&case).map(|p| p.len()).map_err(|e| e.to_string())
+    geometry::generate(&case)
+        .map(|p| p.len())
+        .map_err(|e| e.to_string())
 }
 
 #[test]
@@ -510,7 +549,13 @@ fn each_shell_of_an_stl_is_oriented_on_its_own() {
     // 6 x 6 x 6 and 2 x 2 x 2 cubes apart, the small one facing inward: 216 + 8.
     let big = cuboid([0.1; 3], [0.16; 3], 2);
     let small = cuboid([0.5; 3], [0.52; 3], 1);
-    let n = fill(dir.path(), "two.stl", &join(&big, &flipped(small.clone())), "").unwrap();
+    let n = fill(
+        dir.path(),
+        "two.stl",
+        &join(&big, &flipped(small.clone())),
+        "",
+    )
+    .unwrap();
     assert_eq!(n, 216 + 8);
     let n = fill(dir.path(), "both_in.stl", &flipped(join(&big, &small)), "").unwrap();
     assert_eq!(n, 216 + 8);
@@ -524,7 +569,9 @@ fn crossing_and_nested_shells_are_refused_by_name() {
     let e = fill(dir.path(), "cross.stl", &join(&a, &crossing), "").unwrap_err();
     println!("{e}");
     assert!(
-        e.contains("`region[0].file`") && e.contains("shell 1 of 2") && e.contains("cross each other"),
+        e.contains("`region[0].file`")
+            && e.contains("shell 1 of 2")
+            && e.contains("cross each other"),
         "{e}"
     );
     // A bar through a bar: no corner of either lies inside the other.
@@ -537,7 +584,10 @@ fn crossing_and_nested_shells_are_refused_by_name() {
     for mesh in [join(&outer, &inner), join(&outer, &flipped(inner.clone()))] {
         let e = fill(dir.path(), "nested.stl", &mesh, "").unwrap_err();
         println!("{e}");
-        assert!(e.contains("shell 2 of 2") && e.contains("lies inside shell 1 of 2"), "{e}");
+        assert!(
+            e.contains("shell 2 of 2") && e.contains("lies inside shell 1 of 2"),
+            "{e}"
+        );
     }
 }
 
@@ -553,7 +603,10 @@ fn a_part_too_small_for_the_spacing_is_refused_not_filled_with_one_particle() {
     )
     .unwrap_err();
     println!("{e}");
-    assert!(e.contains("`region[0].file`") && e.contains("encloses"), "{e}");
+    assert!(
+        e.contains("`region[0].file`") && e.contains("encloses"),
+        "{e}"
+    );
     // A cube of 3.3 spacings fills within the bound.
     let n = fill(dir.path(), "ok.stl", &cuboid([0.1; 3], [0.133; 3], 1), "").unwrap();
     assert!(n >= 27, "{n}");
@@ -572,7 +625,10 @@ fn a_buffer_half_a_spacing_inside_a_wall_is_refused_at_set_up() {
         Err(e) => e.to_string(),
     };
     println!("{e}");
-    assert!(e.contains("`inlet[0]`") && e.contains("inside region[0]") && e.contains("floor"), "{e}");
+    assert!(
+        e.contains("`inlet[0]`") && e.contains("inside region[0]") && e.contains("floor"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -584,11 +640,15 @@ fn ascii_stl_in_upper_case_with_tabs_or_a_byte_order_mark_reads_as_plain() {
     let expected = fill(dir.path(), "b.stl", &mesh, "").unwrap();
     for (name, text) in [
         ("upper.stl", plain.to_uppercase()),
-        ("tabs.stl", plain.replace("  vertex ", "\tvertex\t").replace(' ', "\t")),
+        (
+            "tabs.stl",
+            plain.replace("  vertex ", "\tvertex\t").replace(' ', "\t"),
+        ),
         ("bom.stl", format!("\u{feff}{plain}")),
     ] {
         std::fs::write(dir.path().join(name), text).unwrap();
-        let case = case_in(dir.path(), &stl_case(name, "")).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let case =
+            case_in(dir.path(), &stl_case(name, "")).unwrap_or_else(|e| panic!("{name}: {e}"));
         assert_eq!(geometry::generate(&case).unwrap().len(), expected, "{name}");
     }
 }
@@ -603,18 +663,27 @@ fn a_huge_translation_is_blamed_on_translate() {
     )
     .unwrap_err();
     println!("{e}");
-    assert!(e.contains("`region[0].translate`") && !e.contains("`region[0].units`"), "{e}");
+    assert!(
+        e.contains("`region[0].translate`") && !e.contains("`region[0].units`"),
+        "{e}"
+    );
 }
 
 #[test]
 fn an_over_long_map_name_is_refused_at_check_naming_the_key() {
     let dir = tempfile::tempdir().unwrap();
-    write_binary(&dir.path().join("block.stl"), &cuboid([0.05; 3], [0.13, 0.15, 0.11], 3));
+    write_binary(
+        &dir.path().join("block.stl"),
+        &cuboid([0.05; 3], [0.13, 0.15, 0.11], 3),
+    );
     let long = "m".repeat(5000);
     let text = format!("{BLOCK}name = \"{long}\"\n");
     let e = case_in(dir.path(), &text).unwrap_err();
     println!("{}", &e[..e.len().min(300)]);
-    assert!(e.contains("`surface_output[0].name`") && e.contains("at most 200"), "{e}");
+    assert!(
+        e.contains("`surface_output[0].name`") && e.contains("at most 200"),
+        "{e}"
+    );
 }
 
 // ---- 10. Confinement by what paths resolve to; states of another model --------------------
@@ -622,7 +691,10 @@ fn an_over_long_map_name_is_refused_at_check_naming_the_key() {
 #[test]
 fn a_symbolic_link_out_of_the_resources_is_refused() {
     let outside = tempfile::tempdir().unwrap();
-    write_binary(&outside.path().join("secret.stl"), &cuboid([0.05; 3], [0.13, 0.15, 0.11], 3));
+    write_binary(
+        &outside.path().join("secret.stl"),
+        &cuboid([0.05; 3], [0.13, 0.15, 0.11], 3),
+    );
     let text = BLOCK.replace("block.stl", "files/block.stl");
     let f = fmu_of(&text);
     let files = f._dir.path().join("resources/files");
@@ -631,7 +703,10 @@ fn a_symbolic_link_out_of_the_resources_is_refused() {
     unsafe { assert!(instantiate(&f).is_null()) };
     let msg = instantiate_error(&text, &f._dir.path().join("resources"));
     println!("{msg}");
-    assert!(msg.contains("outside the resources folder") && msg.contains("region[1].file"), "{msg}");
+    assert!(
+        msg.contains("outside the resources folder") && msg.contains("region[1].file"),
+        "{msg}"
+    );
 }
 
 #[test]

@@ -684,10 +684,12 @@ impl Case {
                 ))
             }
         });
-        let src = plain.and_then(|()| std::fs::read_to_string(path)).map_err(|source| CaseError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let src = plain
+            .and_then(|()| std::fs::read_to_string(path))
+            .map_err(|source| CaseError::Io {
+                path: path.to_path_buf(),
+                source,
+            })?;
         let base = path.parent().unwrap_or(Path::new(".")).to_path_buf();
         Self::from_toml(&src, &path.display().to_string(), &base)
     }

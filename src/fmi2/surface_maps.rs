@@ -93,10 +93,7 @@ impl Claim {
                 }
             }
         }
-        Err(format!(
-            "{PARAMETER} = {}: cannot claim it",
-            dir.display()
-        ))
+        Err(format!("{PARAMETER} = {}: cannot claim it", dir.display()))
     }
 }
 

@@ -744,9 +744,8 @@ pub fn region_holding(case: &Case, p: [f64; 3], margin: f64) -> Option<usize> {
     let dim = case.simulation.dimension;
     let dx = case.simulation.dx;
     case.regions.iter().rposition(|r| {
-        depth(&r.shape, p, dim, [false; 3]).is_some_and(|d| {
-            d > margin && r.shell.is_none_or(|l| d < l as f64 * dx - margin)
-        })
+        depth(&r.shape, p, dim, [false; 3])
+            .is_some_and(|d| d > margin && r.shell.is_none_or(|l| d < l as f64 * dx - margin))
     })
 }
 

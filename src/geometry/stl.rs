@@ -199,10 +199,15 @@ impl Mesh {
                 let h = &head[..n_head];
                 let valid = match std::str::from_utf8(h) {
                     Ok(t) => Some(t),
-                    Err(e) if e.error_len().is_none() => std::str::from_utf8(&h[..e.valid_up_to()]).ok(),
+                    Err(e) if e.error_len().is_none() => {
+                        std::str::from_utf8(&h[..e.valid_up_to()]).ok()
+                    }
                     Err(_) => None,
                 };
-                valid.is_some_and(|t| t.chars().all(|c| !c.is_control() || c.is_ascii_whitespace()))
+                valid.is_some_and(|t| {
+                    t.chars()
+                        .all(|c| !c.is_control() || c.is_ascii_whitespace())
+                })
             };
         if !ascii {
             if n_head < 84 {
@@ -477,7 +482,9 @@ fn orient_shells(vertices: &[[f64; 3]], triangles: &mut [[u32; 3]]) -> Result<()
     }
     // Shells whose boxes overlap may cross or nest: test those pairs with parry's queries
     // (the surfaces' intersection, then a point of one inside the other).
-    let overlap = |a: usize, b: usize| (0..3).all(|x| boxes[a].0[x] <= boxes[b].1[x] && boxes[b].0[x] <= boxes[a].1[x]);
+    let overlap = |a: usize, b: usize| {
+        (0..3).all(|x| boxes[a].0[x] <= boxes[b].1[x] && boxes[b].0[x] <= boxes[a].1[x])
+    };
     let mut meshes: Vec<Option<TriMesh>> = (0..n).map(|_| None).collect();
     let mut mesh_of = |k: usize, triangles: &[[u32; 3]]| -> Result<TriMesh, String> {
         if let Some(m) = &meshes[k] {

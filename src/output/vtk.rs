@@ -148,7 +148,10 @@ impl Series {
     /// per file as a short one. Written whole the first time and after [`Self::truncate`].
     pub fn push(&mut self, time: f64, file_name: String) -> io::Result<()> {
         self.entries.push((time, file_name));
-        if self.on_disk >= 1 && self.on_disk.checked_add(1) == Some(self.entries.len()) && self.append_last().is_ok() {
+        if self.on_disk >= 1
+            && self.on_disk.checked_add(1) == Some(self.entries.len())
+            && self.append_last().is_ok()
+        {
             self.on_disk = self.entries.len();
             return Ok(());
         }
@@ -195,7 +198,10 @@ impl Series {
             .rposition(|w| w == close)
             .ok_or_else(|| io::Error::other("no closing tag"))?;
         // From the start of the closing tag's line: its indentation goes with it.
-        let line = tail[..at].iter().rposition(|&b| b == b'\n').map_or(0, |k| k + 1);
+        let line = tail[..at]
+            .iter()
+            .rposition(|&b| b == b'\n')
+            .map_or(0, |k| k + 1);
         let mut entry = Vec::new();
         Self::data_set(&mut Writer::new(&mut entry), *t, f)?;
         let mut out = b"  ".to_vec();

@@ -203,9 +203,9 @@ pub(super) fn add_buffers(case: &Case, parts: &mut Particles) -> Result<(), Case
         }
         // A buffer inside a region's material sits among its particles even where it is off
         // their lattice (half a spacing off a wall is still inside the wall).
-        let inside = rows.iter().find_map(|x| {
-            crate::geometry::region_holding(case, *x, 0.25 * dx).map(|r| (r, *x))
-        });
+        let inside = rows
+            .iter()
+            .find_map(|x| crate::geometry::region_holding(case, *x, 0.25 * dx).map(|r| (r, *x)));
         if let Some((r, x)) = inside {
             let phase = case.regions[r]
                 .phase
