@@ -18,7 +18,7 @@ use std::time::Instant;
 use sph_thermal::{Case, Solver};
 
 const CASE: &str = "[simulation]\ndimension = 2\ndx = 0.001\nend_time = 1000.0\nenergy_transport = true\n\
-fluid_dynamics = true\ngravity = [0.0, 0.0]\nsound_speed = 2.0\nenergy_every = \"auto\"\n\
+fluid_dynamics = true\ngravity = [0.0, 0.0]\nsound_speed = 2.0\n\
 thermal_acceleration = S\n\
 [domain]\nlo = [-0.004, -0.003]\nhi = [0.03, 0.014]\n\
 [[phase]]\nname = \"oil\"\ntype = \"FLUID\"\nrho_0 = 850.0\ntemp_0 = 320.0\nheat_cap = 2000.0\nheat_cond = 2.0\ndyn_visc = 0.05\n\
