@@ -1,5 +1,6 @@
 //! Validation of thermal acceleration (physics.md §7) where S = 1 is affordable: a 2D oil
-//! channel fed at 0.2 m/s over a copper plate 3 mm thick heated by its losses (200 W per metre) and
+//! channel fed at 0.2 m/s over a plate 3 mm thick (copper's density and conductivity, a small
+//! heat capacity of 100 J/kg/K) heated by its losses (200 W per metre) and
 //! under a steel housing held at 330 K. The plate's temperature rises toward its steady state
 //! over tens of seconds; the flow settles in a tenth of one. The same physical time is run at
 //! each S; the plate's trajectory and heat flows are compared with S = 1.
@@ -21,8 +22,8 @@ const CASE: &str = "[simulation]\ndimension = 2\ndx = 0.001\nend_time = 1000.0\n
 fluid_dynamics = true\ngravity = [0.0, 0.0]\nsound_speed = 2.0\n\
 thermal_acceleration = S\n\
 [domain]\nlo = [-0.004, -0.003]\nhi = [0.03, 0.014]\n\
-[[phase]]\nname = \"oil\"\ntype = \"FLUID\"\nrho_0 = 850.0\ntemp_0 = 320.0\nheat_cap = 2000.0\nheat_cond = 2.0\ndyn_visc = 0.05\n\
-[[phase]]\nname = \"plate\"\ntype = \"WALL\"\nevolve_temp = true\nrho_0 = 8960.0\ntemp_0 = 320.0\nheat_cap = 385.0\nheat_cond = 400.0\n\
+[[phase]]\nname = \"oil\"\ntype = \"FLUID\"\nrho_0 = 850.0\ntemp_0 = 320.0\nheat_cap = 2000.0\nheat_cond = 0.5\ndyn_visc = 0.05\n\
+[[phase]]\nname = \"plate\"\ntype = \"WALL\"\nevolve_temp = true\nrho_0 = 8960.0\ntemp_0 = 320.0\nheat_cap = 100.0\nheat_cond = 400.0\n\
 [[phase]]\nname = \"housing\"\ntype = \"WALL\"\nrho_0 = 7850.0\ntemp_0 = 330.0\nheat_cap = 470.0\nheat_cond = 45.0\n\
 [[region]]\nphase = \"oil\"\nshape = \"box\"\nlo = [0.0, 0.0]\nhi = [0.02, 0.01]\n\
 [[region]]\nphase = \"plate\"\nshape = \"box\"\nlo = [-0.004, -0.003]\nhi = [0.03, 0.0]\n\

@@ -51,6 +51,29 @@ pub fn pair_factor(kernel: &(impl Kernel + ?Sized), r2: f64, eta2: f64) -> f64 {
 /// a few per cent that depend on `h/dx` and `eta` but not on `dx`, so without it the error
 /// stalls at a diffusivity error of that size under refinement at fixed `h/dx`.
 pub fn laplacian_scale(kernel: &(impl Kernel + ?Sized), dx: f64, dim: usize, eta2: f64) -> f64 {
+    -1.0 / lattice_sum(kernel, dx, dim, |vol, x, r2| {
+        vol * x * x * pair_factor(kernel, r2, eta2)
+    })
+}
+
+/// `sum_j V_j (-F(r_j))` over a full lattice of spacing `dx` around a particle (volumes
+/// `dx^dim`): with `a_ij = 4 V_i V_j k_ij (-F) c`, a particle surrounded by neighbours of
+/// harmonic conductivity `k_ij` exchanges `4 V_i k_ij c` times this per kelvin of difference,
+/// the most its pairs can carry.
+pub fn lattice_pair_sum(kernel: &(impl Kernel + ?Sized), dx: f64, dim: usize, eta2: f64) -> f64 {
+    lattice_sum(kernel, dx, dim, |vol, _, r2| {
+        -(vol * pair_factor(kernel, r2, eta2))
+    })
+}
+
+/// `sum_j f(V_j, x_j, r_j^2)` over the lattice points of spacing `dx` within the kernel's
+/// support around the origin (not the origin itself), `V_j = dx^dim`.
+fn lattice_sum(
+    kernel: &(impl Kernel + ?Sized),
+    dx: f64,
+    dim: usize,
+    f: impl Fn(f64, f64, f64) -> f64,
+) -> f64 {
     let n = (kernel.support() / dx).ceil() as i64 + 1;
     let vol = dx.powi(dim as i32);
     let kz = if dim == 3 { n } else { 0 };
@@ -63,34 +86,11 @@ pub fn laplacian_scale(kernel: &(impl Kernel + ?Sized), dx: f64, dim: usize, eta
                 if r2 == 0.0 || r2 >= kernel.support().powi(2) {
                     continue;
                 }
-                m += vol * x * x * pair_factor(kernel, r2, eta2);
+                m += f(vol, x, r2);
             }
         }
     }
-    -1.0 / m
-}
-
-/// `sum_j V_j (-F(r_j))` over a full lattice of spacing `dx` around a particle (volumes
-/// `dx^dim`): with `a_ij = 4 V_i V_j k_ij (-F) c`, a particle surrounded by neighbours of
-/// harmonic conductivity `k_ij` exchanges `4 V_i k_ij c` times this per kelvin of difference,
-/// the most its pairs can carry.
-pub fn lattice_pair_sum(kernel: &(impl Kernel + ?Sized), dx: f64, dim: usize, eta2: f64) -> f64 {
-    let n = (kernel.support() / dx).ceil() as i64 + 1;
-    let vol = dx.powi(dim as i32);
-    let kz = if dim == 3 { n } else { 0 };
-    let mut sum = 0.0;
-    for k in -kz..=kz {
-        for j in -n..=n {
-            for i in -n..=n {
-                let r2 = ((i * i + j * j + k * k) as f64) * dx * dx;
-                if r2 == 0.0 || r2 >= kernel.support().powi(2) {
-                    continue;
-                }
-                sum -= vol * pair_factor(kernel, r2, eta2);
-            }
-        }
-    }
-    sum
+    m
 }
 
 /// Fills `rate`, `cross` and `next = temp + dt rate` from `row(i) = (rate_i, cross_i)`, in

@@ -141,13 +141,7 @@ impl Solver {
         };
         // The walls' pairs with fluid are held over the energy step, and a wall particle may
         // be wetted all round later (a jet reaching it): bounded by a full lattice of fluid.
-        let k_fluid = self
-            .case
-            .phases
-            .iter()
-            .filter(|ph| ph.kind == PhaseKind::Fluid)
-            .map(|ph| ph.heat_cond)
-            .fold(0.0, f64::max);
+        let k_fluid = self.best_fluid_conductivity();
         let lattice = crate::kernel::with_kernel!(&self.kernel, k => crate::physics::energy::lattice_pair_sum(
             k,
             sim.dx,
@@ -168,6 +162,16 @@ impl Solver {
             .max(wetted);
         let walls = self.wall_pairs().max_row_rate(|i| self.wall_gain(i));
         (bound(diffusion(true), rest), bound(diffusion(false), walls))
+    }
+
+    /// The largest `heat_cond` of the fluid phases [W/m/K] (what a wetted wall meets at most).
+    fn best_fluid_conductivity(&self) -> f64 {
+        self.case
+            .phases
+            .iter()
+            .filter(|ph| ph.kind == PhaseKind::Fluid)
+            .map(|ph| ph.heat_cond)
+            .fold(0.0, f64::max)
     }
 
     /// The pairs among walls around the evolving walls, at the current positions.
@@ -456,13 +460,7 @@ impl Solver {
             .max_by(|a, b| a.0.total_cmp(&b.0))
             .expect("one candidate at least");
         let moving = self.moving_conduction();
-        let k_fluid = self
-            .case
-            .phases
-            .iter()
-            .filter(|ph| ph.kind == PhaseKind::Fluid)
-            .map(|ph| ph.heat_cond)
-            .fold(0.0, f64::max);
+        let k_fluid = self.best_fluid_conductivity();
         let mut solids = Vec::new();
         for (pi, ph) in self.case.phases.iter().enumerate() {
             if !(ph.kind.is_wall() && ph.evolve_temp) {
