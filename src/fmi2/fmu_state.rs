@@ -100,7 +100,7 @@ mod tests {
             .unwrap_err()
             .contains("saved by model"));
         let mut wrong = bytes.clone();
-        wrong[8] = 9;
+        wrong[8] = (FORMAT_VERSION + 1) as u8;
         assert!(deserialize("{g}", &wrong)
             .unwrap_err()
             .contains("format version"));
