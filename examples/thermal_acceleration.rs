@@ -67,7 +67,10 @@ fn run(accel: f64, end: f64, samples: usize) -> Run {
     let mut e_last = plate(&s).1;
     let h = end / samples as f64;
     for k in 1..=samples {
-        s.advance_to(k as f64 * h).unwrap();
+        if let Err(e) = s.advance_to(k as f64 * h) {
+            eprintln!("S = {accel}: the run stopped: {e}");
+            std::process::exit(1);
+        }
         let (t, e) = plate(&s);
         out.push((s.time(), t, (e - e_last) / h));
         e_last = e;
