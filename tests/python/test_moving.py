@@ -40,8 +40,16 @@ def test_moving_fmu_validates_with_its_operating_point_inputs(rotor_fmu, rotor_m
     assert (rpm.causality, rpm.variability, rpm.unit) == ("input", "continuous", "rpm")
     assert (gx.causality, gy.unit) == ("input", "m/s2")
     assert "gravity_z" not in by_name
+    # After them, last of all, the thermal acceleration: a fixed parameter, 1 by default.
     last = max(v.valueReference for v in rotor_model.modelVariables)
-    assert {rpm.valueReference, gx.valueReference, gy.valueReference} == {last - 2, last - 1, last}
+    s = by_name["thermal_acceleration"]
+    assert (s.valueReference, s.causality, s.variability) == (last, "parameter", "fixed")
+    assert float(s.start) == 1.0
+    assert {rpm.valueReference, gx.valueReference, gy.valueReference} == {
+        last - 3,
+        last - 2,
+        last - 1,
+    }
     assert not [n for n in by_name if "velocity" in n]
 
 
