@@ -150,6 +150,20 @@ mod tests {
             .count()
     }
 
+    /// [`pool_threads`] once it reaches `want`, or after 5 s what it is: a new worker names
+    /// itself from its own thread, so the count can trail the pool's start for a moment.
+    #[cfg(target_os = "linux")]
+    fn pool_threads_settled(want: usize) -> usize {
+        let until = std::time::Instant::now() + std::time::Duration::from_secs(5);
+        loop {
+            let n = pool_threads();
+            if n == want || std::time::Instant::now() > until {
+                return n;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+    }
+
     /// One test drives the pool (it is process-wide): leases count, calls run on its workers,
     /// and the last release leaves no thread behind.
     #[test]
@@ -168,7 +182,7 @@ mod tests {
         });
         assert_eq!(sum, (0..100_000u64).sum());
         #[cfg(target_os = "linux")]
-        assert_eq!(pool_threads(), n);
+        assert_eq!(pool_threads_settled(n), n);
         release();
         assert!(pool_running(), "one lease left");
         release();
