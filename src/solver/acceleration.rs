@@ -92,24 +92,30 @@ impl Solver {
     /// `sum m cp (T - T_ref)` of each fluid phase, summed in particle order (the correction
     /// feeds back into the run, so its sums must not depend on the thread count).
     fn fluid_energies(&self) -> Vec<f64> {
+        self.fluid_totals().0
+    }
+
+    /// Per phase, [`Self::fluid_energies`] and the heat capacity `sum m cp` of the particles
+    /// outside inlet buffers (what the bulk correction pays out over), in one pass.
+    fn fluid_totals(&self) -> (Vec<f64>, Vec<f64>) {
         let t_ref = self.case.simulation.enthalpy_reference;
         let p = &self.parts;
-        let mut e = vec![0.0; self.case.phases.len()];
+        let n = self.case.phases.len();
+        let (mut e, mut c) = (vec![0.0; n], vec![0.0; n]);
         for i in 0..p.len() {
-            e[p.phase[i] as usize] += p.capacity(i) * (p.temp[i] - t_ref);
+            let ph = p.phase[i] as usize;
+            e[ph] += p.capacity(i) * (p.temp[i] - t_ref);
+            if p.buffer[i] == 0 {
+                c[ph] += p.capacity(i);
+            }
         }
-        e
+        (e, c)
     }
 
     /// Starts the bulk bookkeeping from the current temperatures (set-up, parameter change).
     pub(super) fn reset_bulk(&mut self) {
-        let e = self.fluid_energies();
-        self.bulk = (0..self.case.phases.len())
-            .map(|pi| Bulk {
-                reference: e[pi],
-                ..Bulk::default()
-            })
-            .collect();
+        self.bulk = vec![Bulk::default(); self.case.phases.len()];
+        self.rebase_bulk();
     }
 
     /// The bounds of an accelerated case [s]: the energy step's without the evolving walls'
@@ -279,14 +285,8 @@ impl Solver {
             return;
         }
         let s = self.accel;
-        let now = self.fluid_energies();
+        let (now, capacity) = self.fluid_totals();
         let p = &mut self.parts;
-        let mut capacity = vec![0.0; self.bulk.len()];
-        for i in 0..p.len() {
-            if p.buffer[i] == 0 {
-                capacity[p.phase[i] as usize] += p.capacity(i);
-            }
-        }
         let mut shift = vec![0.0; self.bulk.len()];
         for (ph, b) in self.bulk.iter_mut().enumerate() {
             if self.case.phases[ph].kind != PhaseKind::Fluid {
