@@ -38,7 +38,9 @@ def cycle(t):
     return CYCLE[-1][1], CYCLE[-1][2]
 
 
-def load(path, name):
+def load(path, name, **parameters):
+    """Instantiates the FMU at `path` and initialises it, with `parameters` (by variable
+    name) set before initialisation."""
     md = read_model_description(path)
     d = tempfile.mkdtemp(prefix=f"{name}-")
     extract(path, unzipdir=d)
@@ -48,6 +50,8 @@ def load(path, name):
     fmu._unzipdir = d
     fmu.vr = {v.name: v.valueReference for v in md.modelVariables}
     fmu.setupExperiment(startTime=0.0)
+    if parameters:
+        fmu.setReal([fmu.vr[n] for n in parameters], list(parameters.values()))
     fmu.enterInitializationMode()
     fmu.exitInitializationMode()
     return fmu

@@ -23,7 +23,7 @@ fluid_dynamics = true\ngravity = [0.0, 0.0]\nsound_speed = 2.0\n\
 thermal_acceleration = S\n\
 [domain]\nlo = [-0.004, -0.003]\nhi = [0.03, 0.014]\n\
 [[phase]]\nname = \"oil\"\ntype = \"FLUID\"\nrho_0 = 850.0\ntemp_0 = 320.0\nheat_cap = 2000.0\nheat_cond = 0.5\ndyn_visc = 0.05\n\
-[[phase]]\nname = \"plate\"\ntype = \"WALL\"\nevolve_temp = true\nrho_0 = 8960.0\ntemp_0 = 320.0\nheat_cap = 100.0\nheat_cond = 400.0\n\
+[[phase]]\nname = \"plate\"\ntype = \"WALL\"\nevolve_temp = true\nrho_0 = 8960.0\ntemp_0 = 320.0\nheat_cap = 400.0\nheat_cond = 400.0\n\
 [[phase]]\nname = \"housing\"\ntype = \"WALL\"\nrho_0 = 7850.0\ntemp_0 = 330.0\nheat_cap = 470.0\nheat_cond = 45.0\n\
 [[region]]\nphase = \"oil\"\nshape = \"box\"\nlo = [0.0, 0.0]\nhi = [0.02, 0.01]\n\
 [[region]]\nphase = \"plate\"\nshape = \"box\"\nlo = [-0.004, -0.003]\nhi = [0.03, 0.0]\n\
@@ -108,9 +108,9 @@ fn main() {
             .and_then(|i| args.get(i + 1))
             .cloned()
     };
-    let end: f64 = arg("--end").map_or(100.0, |v| v.parse().expect("--end: seconds"));
+    let end: f64 = arg("--end").map_or(80.0, |v| v.parse().expect("--end: seconds"));
     let list: Vec<f64> = arg("--s")
-        .unwrap_or_else(|| "1,10,100".into())
+        .unwrap_or_else(|| "1,10,100,1000".into())
         .split(',')
         .map(|v| v.parse().expect("--s: a list of factors"))
         .collect();

@@ -134,6 +134,85 @@ fn an_accelerated_winding_changes_at_its_physical_rate() {
     }
 }
 
+#[test]
+fn the_mass_that_fills_the_model_counts_once_and_what_flows_through_s_times() {
+    // The channel starts empty: the feed fills it before anything drains. That filling is the
+    // inventory's change and counts once in physical time; what then flows through (fed and
+    // drained alike) counts S times. So the physical mass in less out is the inventory's
+    // change at every S (a circuit's sump keeps its mass), the drain's physical rate at
+    // steady state is the feed's, and the fill's enthalpy is not multiplied into the oil.
+    let empty = |accel: f64| {
+        channel(accel).replace(
+            "[[region]]\nphase = \"oil\"\nshape = \"box\"\nlo = [0.0, 0.0]\nhi = [0.02, 0.01]\n",
+            "",
+        )
+    };
+    for accel in [1.0, 50.0] {
+        let mut s = solver(&empty(accel));
+        s.set_external("winding", 300.0, 0.0).unwrap();
+        let oil = s.case().phase_index("oil").unwrap();
+        let stored0 = s.monitors().stored_energy;
+        let m0 = s.phase_mass(oil);
+        let (mut filled, mut fed_at_first_drain) = (false, 0.0);
+        let mut history = Vec::new();
+        // 0.3 s of flow in 30 calls: the fill takes the first ~0.12 s.
+        for _ in 0..30 {
+            s.advance_by(0.01 * accel).unwrap();
+            let (fed, drained) = (s.inlet_flows()[0].mass, s.outlet_flows()[0].mass);
+            if !filled && drained > 0.0 {
+                filled = true;
+                fed_at_first_drain = fed;
+            }
+            history.push((s.elapsed(), fed, drained));
+            // Mass in less out is the inventory's change, in physical time, at every call.
+            let dm = s.phase_mass(oil) - m0;
+            assert!(
+                (fed - drained - dm).abs() < 1e-12 * fed,
+                "S = {accel}: in {fed} - out {drained} against the inventory's change {dm}"
+            );
+        }
+        assert!(filled, "S = {accel}: the oil has to reach the drain");
+        // Until the first drain, the feed filled the channel: the flow's own mass, once.
+        let flow_fed = 1.7 * s.flow_elapsed();
+        // The drain's physical rate over the last third (the channel full): the feed's.
+        let (t1, _, d1) = history[19];
+        let (t2, _, d2) = history[29];
+        let drain_rate = (d2 - d1) / (t2 - t1);
+        let temps = s.particles().temp.iter().zip(&s.particles().phase);
+        let (lo, hi) = temps
+            .filter(|(_, &ph)| ph as usize == oil)
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (&t, _)| {
+                (lo.min(t), hi.max(t))
+            });
+        let (stored, flows, scale) = budget(&s, stored0, 200.0);
+        let residual = (stored - flows).abs() / scale;
+        println!(
+            "S = {accel}: fed {fed_at_first_drain:.4e} kg before the first drain (the flow fed \
+             {flow_fed:.4e} kg in all), {:.4e} kg in and {:.4e} kg out in {:.2} s physical; drain \
+             {drain_rate:.4} kg/s/m over the last third against 1.7 fed; oil between {lo:.3} and \
+             {hi:.3} K; budget residual {residual:.1e}",
+            s.inlet_flows()[0].mass,
+            s.outlet_flows()[0].mass,
+            s.elapsed()
+        );
+        assert!(
+            fed_at_first_drain < flow_fed,
+            "S = {accel}: the fill counted more than once"
+        );
+        assert!(
+            (drain_rate - 1.7).abs() < 0.1 * 1.7,
+            "S = {accel}: drain {drain_rate} kg/s/m at steady state against 1.7 fed"
+        );
+        // The oil stays between what cools it (the cooler band, 300 K) and what heats it
+        // (the copper, from 370 K): the fill's enthalpy is not multiplied into it.
+        assert!(
+            lo > 299.0 && hi < 371.0,
+            "S = {accel}: oil between {lo} and {hi} K"
+        );
+        assert!(residual < 1e-10, "S = {accel}: residual {residual:e}");
+    }
+}
+
 fn wall_energy(s: &Solver, name: &str) -> f64 {
     s.monitors()
         .walls

@@ -8,8 +8,9 @@ use super::instance::FmuState;
 const MAGIC: &[u8; 8] = b"SPHTHERM";
 /// Bumped whenever [`FmuState`] or the framing changes shape (3: CRC-32 trailer, time kept
 /// relative to the start; 8: the model's GUID and the surface maps' due times in the body;
-/// 9: the flow's clock and the bulk correction of thermal acceleration).
-pub const FORMAT_VERSION: u32 = 9;
+/// 9: the flow's clock and the bulk correction of thermal acceleration; 10: the
+/// through-flow's bookkeeping in the bulk correction).
+pub const FORMAT_VERSION: u32 = 10;
 
 pub fn serialize(guid: &str, state: &FmuState) -> Vec<u8> {
     let mut out = Vec::with_capacity(64 + 8 * state.inputs.len());

@@ -571,17 +571,15 @@ impl Instance {
                 | Role::InletT(_)
                 | Role::Param(..)
                 | Role::ThermalAcceleration => continue,
-                // Mass flows are the flow's: over h / S of its time (thermal acceleration).
+                // In physical time (with thermal acceleration, the through-flow S times).
                 Role::InletDelivered(k) => {
                     per_step(solver.inlet_flows()[k].mass, &|b| b.inlets[k].mass)
-                        * solver.thermal_acceleration()
                 }
                 Role::InletH(k) => {
                     per_step(solver.inlet_flows()[k].energy, &|b| b.inlets[k].energy)
                 }
                 Role::OutletMdot(k) => {
                     per_step(solver.outlet_flows()[k].mass, &|b| b.outlets[k].mass)
-                        * solver.thermal_acceleration()
                 }
                 Role::OutletH(k) => {
                     per_step(solver.outlet_flows()[k].energy, &|b| b.outlets[k].energy)

@@ -17,12 +17,40 @@
 //! `beta = min(1, f / (2 S f - 1))`. A bath (`f` tiny) is paid at once; a film, whose mean
 //! follows its walls anyway, slowly. Nothing is lost: the debt is part of the stored energy,
 //! so the budget closes to round-off in physical time.
+//!
+//! Open boundaries. In physical time `S` copies of the flow's step pass through the model,
+//! but the inventory (the fluid's mass) changes once: counting inflow and outflow `S` times
+//! whole would make a circuit's sump give `S` times the oil that fills the housing (and
+//! its enthalpy, which the debt would then pay into the oil). So the through-flow, the growth
+//! of `min(fed, drained)` over the run, counts `S` times at both ends (at the inlets'
+//! temperatures and at what the outlets took lately), and the rest, what fills or empties
+//! the model, once: physical mass in less out is the inventory's change at every `S`, and at
+//! steady state the physical rates are the flow's. Whole particles cross, so the further
+//! copies grow by rows (at S = 100 one row of a small channel is four times its inventory);
+//! they are counted out at the inlets' set rate, and leave at a running mean of the last
+//! [`DRAIN_MEMORY`] particles an outlet took, not at one particle's temperature. The debt's
+//! gain leaves out the flow's own inflow and outflow and takes the further copies instead.
 
 use super::Solver;
 use crate::case::PhaseKind;
 
-/// The bulk correction of one fluid phase.
+/// What an outlet takes of a fluid phase, lately (see [`Bulk::drains`]).
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Drain {
+    pub share: f64,
+    pub per_kg: f64,
+    pub temp: f64,
+    /// Particles of the phase this outlet has taken.
+    pub count: u64,
+}
+
+/// Particles over which an outlet's recent outflow is averaged (the further copies of the
+/// through-flow leave at that average: a single particle's temperature would make them
+/// noisy).
+pub const DRAIN_MEMORY: f64 = 64.0;
+
+/// The bulk correction of one fluid phase.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Bulk {
     /// `sum m cp (T - T_ref)` of the phase right after the last correction [J].
     pub reference: f64,
@@ -33,6 +61,25 @@ pub struct Bulk {
     /// energy step to its held regions. Estimated at the start of each call.
     pub loss_rate: f64,
     pub held_share: f64,
+    /// Mass of the phase fed (crossed an inlet's plane) and drained (taken by an outlet) in
+    /// the flow's time since the start [kg]. Their smaller, the through-flow, is what
+    /// acceleration counts `S` times; the rest (the inventory's change) counts once, so
+    /// physical mass in less out is the inventory's change (see [`Solver::count_open`]).
+    pub fed: f64,
+    pub drained: f64,
+    /// Through-flow mass of the further `S - 1` copies not yet counted [kg]: whole particles
+    /// cross, so it grows by rows; it is counted out at the inlets' set rate.
+    pub pending: f64,
+    /// Since the last correction: the enthalpy the flow's own inflow brought less its
+    /// outflow took [J] (a change of the inventory, not a gain to multiply), and that of the
+    /// further copies of the through-flow counted in physical time [J].
+    pub open_flow: f64,
+    pub open_virtual: f64,
+    /// Per outlet, what the phase's outflow has been lately (a running mean over the last
+    /// [`DRAIN_MEMORY`] particles): its share of the outflow, enthalpy `cp (T - T_ref)` per
+    /// kilogram [J/kg] and temperature [K]; and the particles drained so far.
+    pub drains: Vec<Drain>,
+    pub drain_count: u64,
 }
 
 impl Solver {
@@ -223,13 +270,117 @@ impl Solver {
     pub(super) fn rebase_bulk(&mut self) {
         let e = self.fluid_energies();
         for (b, e) in self.bulk.iter_mut().zip(e) {
-            b.reference = e;
+            // The flow's inflow and outflow since the last correction are in `e` now.
+            (b.reference, b.open_flow) = (e, 0.0);
+        }
+    }
+
+    /// Counts `mass` of fluid `phase` crossing an open boundary in the flow's time (fed by an
+    /// inlet, or drained by outlet `drained.0`, which took it at enthalpy `drained.1` [J/kg]
+    /// and temperature `drained.2`), with the enthalpy it moved, `energy` [J], into the bulk
+    /// bookkeeping. What physical time moves through the model besides the flow's own mass,
+    /// `S - 1` times the growth of `min(fed, drained)`, becomes pending through-flow
+    /// ([`Self::release_through_flow`] counts it); the inventory's change counts once, so
+    /// the physical mass in less out is the inventory's change whatever `S`.
+    pub(super) fn count_open(
+        &mut self,
+        phase: usize,
+        mass: f64,
+        energy: f64,
+        drained: Option<(usize, f64, f64)>,
+    ) {
+        if self.accel == 1.0 {
+            return;
+        }
+        let outlets = self.outlet_flows.len();
+        let b = &mut self.bulk[phase];
+        let before = b.fed.min(b.drained);
+        match drained {
+            Some((o, per_kg, temp)) => {
+                b.drained += mass;
+                b.open_flow -= energy;
+                b.drains.resize(outlets, Drain::default());
+                b.drain_count += 1;
+                let w = 1.0 / (b.drain_count as f64).min(DRAIN_MEMORY);
+                for (k, d) in b.drains.iter_mut().enumerate() {
+                    let here = if k == o { 1.0 } else { 0.0 };
+                    d.share += w * (here - d.share);
+                }
+                // Each outlet's own mean, over its own particles.
+                let d = &mut b.drains[o];
+                d.count += 1;
+                let v = 1.0 / (d.count as f64).min(DRAIN_MEMORY);
+                d.per_kg += v * (per_kg - d.per_kg);
+                d.temp += v * (temp - d.temp);
+            }
+            None => {
+                b.fed += mass;
+                b.open_flow += energy;
+            }
+        }
+        b.pending += (self.accel - 1.0) * (b.fed.min(b.drained) - before);
+    }
+
+    /// Counts the pending through-flow of every fluid phase over a flow step of `dt`: at most
+    /// `S - 1` times its inlets' set mass flow over `dt` (all of it when they are shut), at
+    /// both ends: into the phase's inlets by their set mass flows (equal shares when all are
+    /// shut) at their temperatures, out of its outlets by their recent shares at what they
+    /// recently took.
+    pub(super) fn release_through_flow(&mut self, dt: f64) {
+        if self.accel == 1.0 {
+            return;
+        }
+        let t_ref = self.case.simulation.enthalpy_reference;
+        for phase in 0..self.bulk.len() {
+            if self.bulk[phase].pending <= 0.0 {
+                continue;
+            }
+            let feeds: Vec<usize> = (0..self.case.inlets.len())
+                .filter(|&k| self.case.inlets[k].phase == phase)
+                .collect();
+            let total: f64 = feeds.iter().map(|&k| self.inlet_flows[k].mass_flow).sum();
+            let b = &mut self.bulk[phase];
+            let through = if total > 0.0 {
+                b.pending.min((self.accel - 1.0) * total * dt)
+            } else {
+                b.pending
+            };
+            b.pending -= through;
+            let cp = self.case.phases[phase].heat_cap;
+            let mut virtual_in = 0.0;
+            for &k in &feeds {
+                let f = &mut self.inlet_flows[k];
+                let share = if total > 0.0 {
+                    f.mass_flow / total
+                } else {
+                    1.0 / feeds.len() as f64
+                };
+                let (m, e) = (
+                    through * share,
+                    through * share * cp * (f.temperature - t_ref),
+                );
+                f.mass += m;
+                f.energy += e;
+                virtual_in += e;
+            }
+            let mut virtual_out = 0.0;
+            for (f, d) in self.outlet_flows.iter_mut().zip(&b.drains) {
+                let m = through * d.share;
+                f.mass += m;
+                f.mass_temp += m * d.temp;
+                f.energy += m * d.per_kg;
+                virtual_out += m * d.per_kg;
+            }
+            b.open_virtual += virtual_in - virtual_out;
         }
     }
 
     /// Estimates how fast each fluid phase loses a uniform shift of its temperature (its
     /// conductance to the other phases, the outflow's `mdot cp`, its held regions), which sets
-    /// how fast the bulk correction may pay out. Called at the start of each call that advances.
+    /// how fast the bulk correction may pay out. Called before each correction: the fluid's
+    /// contact with its walls changes as it moves (a channel filling from empty wets ten
+    /// times the wall it did when the call began, and a loop paid at the call's estimate
+    /// goes unstable).
     pub(super) fn estimate_bulk_losses(&mut self) {
         if self.accel == 1.0 {
             return;
@@ -238,18 +389,34 @@ impl Solver {
         let (mut conductance, mut capacity, mut held) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
         let dim = self.case.simulation.dimension;
         {
+            use rayon::prelude::*;
             let p = &self.parts;
             let moving = self.moving_conduction();
-            for i in 0..p.len() {
+            let phases = &self.case.phases;
+            let regions = &self.case.temperature_regions;
+            // Per particle in parallel (a neighbour pass only where a fluid particle meets
+            // another phase), summed in particle order: thread-independent.
+            let each: Vec<(f64, bool)> = (0..p.len())
+                .into_par_iter()
+                .map(|i| {
+                    let ph = p.phase[i] as usize;
+                    if phases[ph].kind != PhaseKind::Fluid {
+                        return (0.0, false);
+                    }
+                    let held = regions.iter().any(|r| {
+                        r.phase == ph && crate::geometry::contains(&r.shape, p.position(i), dim)
+                    });
+                    (moving.cross_exchange(i).1, held)
+                })
+                .collect();
+            for (i, (g, h)) in each.into_iter().enumerate() {
                 let ph = p.phase[i] as usize;
-                if self.case.phases[ph].kind != PhaseKind::Fluid {
+                if phases[ph].kind != PhaseKind::Fluid {
                     continue;
                 }
                 capacity[ph] += p.capacity(i);
-                conductance[ph] += moving.cross_exchange(i).1;
-                if self.case.temperature_regions.iter().any(|r| {
-                    r.phase == ph && crate::geometry::contains(&r.shape, p.position(i), dim)
-                }) {
+                conductance[ph] += g;
+                if h {
                     held[ph] += p.capacity(i);
                 }
             }
@@ -292,7 +459,10 @@ impl Solver {
             if self.case.phases[ph].kind != PhaseKind::Fluid {
                 continue;
             }
-            b.debt += (s - 1.0) * (now[ph] - b.reference);
+            // The gain to multiply: the change less what the flow's own inflow and outflow
+            // moved (the inventory's), plus the through-flow's further copies.
+            b.debt += (s - 1.0) * (now[ph] - b.reference - b.open_flow) + b.open_virtual;
+            (b.open_flow, b.open_virtual) = (0.0, 0.0);
             let f = (b.loss_rate * dt + b.held_share).min(1.0);
             let beta = if 2.0 * s * f > 1.0 {
                 (f / (2.0 * s * f - 1.0)).min(1.0)

@@ -184,6 +184,7 @@ impl Solver {
         if self.exchange_open() {
             self.resort = true;
         }
+        self.release_through_flow(dt);
         self.move_walls(self.case.simulation.start_time + (self.flow_elapsed + dt));
         self.profile.add(Pass::Integrate, t);
         self.rebuild_neighbours();

@@ -24,7 +24,9 @@ pub struct InletFlow {
     pub mass_flow: f64,
     pub temperature: f64,
     /// Mass that has crossed the plane [kg], particles that have, and the enthalpy of the
-    /// particles the inlet has created, `m cp (T_in - T_ref)` [J].
+    /// particles the inlet has created, `m cp (T_in - T_ref)` [J]. Mass and enthalpy are
+    /// physical: with thermal acceleration `S` the through-flow (what also drains) counts `S`
+    /// times, the rest (what fills the model) once; `particles` are the flow's.
     pub mass: f64,
     pub particles: u64,
     pub energy: f64,
@@ -33,7 +35,8 @@ pub struct InletFlow {
 /// What has left through an outlet since the start.
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct OutletFlow {
-    /// Mass [kg], particles, sum of m T [kg K] and energy m cp (T - T_ref) [J].
+    /// Mass [kg], particles, sum of m T [kg K] and energy m cp (T - T_ref) [J]; physical as
+    /// an inlet's are (the through-flow `S` times), `particles` the flow's.
     pub mass: f64,
     pub particles: u64,
     pub mass_temp: f64,
@@ -344,10 +347,13 @@ impl Solver {
             let at = [0, 1, 2].map(|a| x[a] - back * inlet.normal[a]);
             let t_in = flow.temperature;
             let v = self.parts.velocity(i);
+            let phase = inlet.phase;
             let j = push_buffer(&self.case, &mut self.parts, k, at, t_in);
-            // Energies count physical time (S times the flow's; see acceleration.rs).
-            self.inlet_flows[k].energy += self.parts.capacity(j) * (t_in - t_ref) * self.accel;
+            let energy = self.parts.capacity(j) * (t_in - t_ref);
+            self.inlet_flows[k].energy += energy;
             [self.parts.vx[j], self.parts.vy[j], self.parts.vz[j]] = v;
+            // Physical time: the through-flow S times (see acceleration.rs).
+            self.count_open(phase, mass, energy, None);
             changed = true;
         }
         // Outlets: fluid particles (not buffers) inside leave.
@@ -356,24 +362,29 @@ impl Solver {
                 .fluid
                 .as_ref()
                 .expect("open boundaries need a moving fluid");
+            let is_fluid: Vec<bool> = (0..self.case.phases.len())
+                .map(|ph| fluid.is_fluid(ph as u16))
+                .collect();
             let mut i = 0;
             while i < self.parts.len() {
                 let p = &self.parts;
                 let x = p.position(i);
-                let out = (p.buffer[i] == 0 && fluid.is_fluid(p.phase[i]))
+                let out = (p.buffer[i] == 0 && is_fluid[p.phase[i] as usize])
                     .then(|| self.case.outlets.iter().position(|o| o.contains(x, dim)))
                     .flatten();
                 let Some(o) = out else {
                     i += 1;
                     continue;
                 };
-                let (m, t) = (p.mass[i], p.temp[i]);
+                let (m, t, phase) = (p.mass[i], p.temp[i], p.phase[i] as usize);
+                let per_kg = p.heat_cap[i] * (t - t_ref);
                 let flow = &mut self.outlet_flows[o];
                 flow.mass += m;
                 flow.particles += 1;
                 flow.mass_temp += m * t;
-                flow.energy += m * p.heat_cap[i] * (t - t_ref) * self.accel;
+                flow.energy += m * per_kg;
                 self.parts.swap_remove(i);
+                self.count_open(phase, m, m * per_kg, Some((o, per_kg, t)));
                 changed = true;
             }
         }

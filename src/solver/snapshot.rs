@@ -172,9 +172,16 @@ impl Solver {
         }
         if s.bulk.len() != self.bulk.len()
             || s.bulk.iter().any(|b| {
+                let drains = b.drains.iter().flat_map(|d| [d.share, d.per_kg, d.temp]);
                 ![b.reference, b.debt, b.loss_rate, b.held_share]
-                    .iter()
-                    .all(|x| x.is_finite())
+                    .into_iter()
+                    .chain([b.fed, b.drained, b.pending, b.open_flow, b.open_virtual])
+                    .chain(drains)
+                    .all(f64::is_finite)
+                    || b.fed < 0.0
+                    || b.drained < 0.0
+                    || b.pending < 0.0
+                    || b.drains.len() > self.outlet_flows.len()
             })
             || (self.accel == 1.0 && s.bulk.iter().any(|b| b.debt != 0.0))
         {

@@ -95,6 +95,7 @@ impl Solver {
             }
         }
         std::mem::swap(&mut self.parts.temp, &mut self.temp_next);
+        self.estimate_bulk_losses();
         self.correct_bulk(dt);
         self.profile.add(Pass::Energy, t);
     }
@@ -308,7 +309,6 @@ impl Solver {
             if needed.is_nan() || needed > limit as f64 {
                 return Err(too_many(first, needed));
             }
-            self.estimate_bulk_losses();
             let mut steps = 0;
             while flow_goal - self.flow_elapsed > 0.0 {
                 let left = flow_goal - self.flow_elapsed;
@@ -389,7 +389,6 @@ impl Solver {
             }
             return self.check_health();
         }
-        self.estimate_bulk_losses();
         for _ in 0..n {
             let dt = self.next_step();
             self.moving_step(dt)?;
