@@ -1,15 +1,18 @@
 //! Validation of thermal acceleration (physics.md §7) where S = 1 is affordable: a 2D oil
-//! channel fed at 0.2 m/s over a plate 3 mm thick (copper's density and conductivity, a small
-//! heat capacity of 100 J/kg/K) heated by its losses (200 W per metre) and
+//! channel fed at 0.2 m/s over a plate 3 mm thick (copper's density and conductivity, a
+//! heat capacity of 400 J/kg/K) heated by its losses (200 W per metre) and
 //! under a steel housing held at 330 K. The plate's temperature rises toward its steady state
-//! over tens of seconds; the flow settles in a tenth of one. The same physical time is run at
-//! each S; the plate's trajectory and heat flows are compared with S = 1.
+//! with a time constant of about 23 s; the flow settles in a tenth of one (its residence time
+//! is 0.115 s). The same physical time is run at each S; the plate's trajectory and heat flows
+//! are compared with S = 1. At S = 1000, tau_s / S is a fifth of tau_f: the case built to break.
 //!
-//!     cargo run --release --example thermal_acceleration -- [--end 100] [--s 1,10,100,1000]
+//!     cargo run --release --example thermal_acceleration -- [--end 80] [--s 1,10,100,1000]
+//!         [--spinup 0.3]
 //!         [--csv output/thermal_acceleration.csv]
 //!
 //! Prints, per S: the trajectory's largest deviation from S = 1 as a fraction of the plate's
-//! temperature swing, the heat flows' mean deviation, the energy budget's residual, the
+//! temperature swing, the heat it gave the oil (largest deviation of its running total, and
+//! the mean heat flow over the second half), the energy budget's residual, the
 //! number of flow steps and the wall time, and `check`'s quasi-steady limit (with its
 //! warning where S is past it).
 
@@ -45,50 +48,56 @@ struct Run {
     warning: Option<String>,
 }
 
-fn run(accel: f64, end: f64, samples: usize) -> Run {
+fn run(accel: f64, end: f64, samples: usize, spinup: f64) -> Run {
     let text = CASE.replace(
         "thermal_acceleration = S",
         &format!("thermal_acceleration = {accel:?}"),
     );
     let case = Case::from_toml(&text, "<validation>", std::path::Path::new(".")).unwrap();
     let mut s = Solver::new(case).unwrap();
-    s.set_heat_source("plate", LOSSES).unwrap();
     let ts = s
         .time_scales()
         .expect("a moving case with the energy equation");
     let start = Instant::now();
+    let stop = |e: sph_thermal::SolverError| -> ! {
+        eprintln!("S = {accel}: the run stopped: {e}");
+        std::process::exit(1)
+    };
+    // The flow develops from rest over `spinup` of its own time with the losses off (at
+    // S = 100 its start-up would otherwise span 10 to 20 s of the plate's physical time:
+    // the fluid's own transients are S times longer, a stated limit, not what is compared).
+    s.advance_by(spinup * accel).unwrap_or_else(|e| stop(e));
+    s.set_heat_source("plate", LOSSES).unwrap();
+    let t0 = s.elapsed();
     let stored0 = s.monitors().stored_energy;
+    let budget0 = open_terms(&s);
     let plate = |s: &Solver| {
         let m = s.monitors();
         let w = m.walls.iter().find(|w| w.name == "plate").unwrap();
         (w.t_mean, w.energy)
     };
     let mut out = Vec::with_capacity(samples);
-    let mut e_last = plate(&s).1;
+    let (start_t, mut e_last) = plate(&s);
     let h = end / samples as f64;
     for k in 1..=samples {
-        if let Err(e) = s.advance_to(k as f64 * h) {
-            eprintln!("S = {accel}: the run stopped: {e}");
-            std::process::exit(1);
-        }
+        s.advance_to(s.case().simulation.start_time + t0 + k as f64 * h)
+            .unwrap_or_else(|e| stop(e));
         let (t, e) = plate(&s);
-        out.push((s.time(), t, (e - e_last) / h));
+        // The plate's rise since the losses came on, from 320 K.
+        out.push((s.elapsed() - t0, 320.0 + (t - start_t), (e - e_last) / h));
         e_last = e;
     }
     let m = s.monitors();
-    let housing = m.walls.iter().find(|w| w.name == "housing").unwrap().energy;
-    let inlets: f64 = s.inlet_flows().iter().map(|f| f.energy).sum();
-    let outlets: f64 = s.outlet_flows().iter().map(|f| f.energy).sum();
-    let flows = LOSSES * s.elapsed() + housing + inlets - outlets;
+    let [housing, inlets, outlets] = {
+        let now = open_terms(&s);
+        [0, 1, 2].map(|k| now[k] - budget0[k])
+    };
+    let losses = LOSSES * (s.elapsed() - t0);
+    let flows = losses + housing + inlets - outlets;
     let residual = (m.stored_energy - stored0 - flows).abs()
-        / [
-            LOSSES * s.elapsed(),
-            housing.abs(),
-            inlets.abs(),
-            outlets.abs(),
-        ]
-        .iter()
-        .fold(0.0f64, |a, b| a.max(*b));
+        / [losses, housing.abs(), inlets.abs(), outlets.abs()]
+            .iter()
+            .fold(0.0f64, |a, b| a.max(*b));
     Run {
         accel,
         samples: out,
@@ -98,6 +107,17 @@ fn run(accel: f64, end: f64, samples: usize) -> Run {
         limit: ts.max_acceleration,
         warning: ts.warning(accel),
     }
+}
+
+/// The housing's heat into the model and the inlets' and outlets' enthalpy since the start
+/// [J].
+fn open_terms(s: &Solver) -> [f64; 3] {
+    let m = s.monitors();
+    [
+        m.walls.iter().find(|w| w.name == "housing").unwrap().energy,
+        s.inlet_flows().iter().map(|f| f.energy).sum(),
+        s.outlet_flows().iter().map(|f| f.energy).sum(),
+    ]
 }
 
 fn main() {
@@ -115,8 +135,9 @@ fn main() {
         .map(|v| v.parse().expect("--s: a list of factors"))
         .collect();
     let csv = arg("--csv");
+    let spinup: f64 = arg("--spinup").map_or(0.3, |v| v.parse().expect("--spinup: seconds"));
     let samples = 200;
-    let runs: Vec<Run> = list.iter().map(|&a| run(a, end, samples)).collect();
+    let runs: Vec<Run> = list.iter().map(|&a| run(a, end, samples, spinup)).collect();
     let base = &runs[0];
     let t0 = 320.0;
     let swing = base.samples.last().unwrap().1 - t0;
@@ -131,8 +152,31 @@ fn main() {
         base.accel,
         base.samples.last().unwrap().1
     );
-    println!("| S | largest |dT| / swing | mean |dQ| / Q | budget residual | flow steps | wall s | quasi-steady limit |");
-    println!("|---|---|---|---|---|---|---|");
+    println!(
+        "| S | largest |dT| / swing | heat to the oil: largest |dE| / E(end) | last half's mean Q \
+         against S = 1 | budget residual | flow steps | wall s | quasi-steady limit |"
+    );
+    println!("|---|---|---|---|---|---|---|---|");
+    // The heat the plate gave the oil since the start, per sample: the instantaneous flows
+    // are noisy (at S = 100 a sample holds a hundredth of the flow's time), their integral
+    // is what a wall temperature answers to.
+    let given = |r: &Run| -> Vec<f64> {
+        let h = end / samples as f64;
+        r.samples
+            .iter()
+            .scan(0.0, |e, s| {
+                *e += s.2 * h;
+                Some(*e)
+            })
+            .collect()
+    };
+    let e_base = given(base);
+    let e_end = *e_base.last().unwrap();
+    let half = |r: &Run| {
+        let tail = &r.samples[samples / 2..];
+        tail.iter().map(|s| s.2).sum::<f64>() / tail.len() as f64
+    };
+    let q_base = half(base);
     for r in &runs {
         let dt = r
             .samples
@@ -141,18 +185,18 @@ fn main() {
             .map(|(a, b)| (a.1 - b.1).abs())
             .fold(0.0, f64::max)
             / swing;
-        // The heat flows after the first tenth (the first samples hold the flow's start-up).
-        let skip = samples / 10;
-        let (mut dq, mut q) = (0.0, 0.0);
-        for (a, b) in r.samples.iter().zip(&base.samples).skip(skip) {
-            dq += (a.2 - b.2).abs();
-            q += b.2.abs();
-        }
+        let de = given(r)
+            .iter()
+            .zip(&e_base)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max)
+            / e_end.abs();
         println!(
-            "| {} | {:.3} % | {:.3} % | {:.1e} | {} | {:.1} | {:.1} |",
+            "| {} | {:.3} % | {:.3} % | {:+.3} % | {:.1e} | {} | {:.1} | {:.1} |",
             r.accel,
             100.0 * dt,
-            100.0 * dq / q,
+            100.0 * de,
+            100.0 * (half(r) - q_base) / q_base,
             r.residual,
             r.steps,
             r.wall,

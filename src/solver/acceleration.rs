@@ -453,8 +453,20 @@ impl Solver {
         }
         let s = self.accel;
         let (now, capacity) = self.fluid_totals();
+        let feed: Vec<f64> = (0..self.bulk.len())
+            .map(|ph| {
+                self.case
+                    .inlets
+                    .iter()
+                    .zip(&self.inlet_flows)
+                    .filter(|(inlet, _)| inlet.phase == ph)
+                    .map(|(_, f)| f.mass_flow)
+                    .sum()
+            })
+            .collect();
         let p = &mut self.parts;
         let mut shift = vec![0.0; self.bulk.len()];
+        let mut carried = vec![0.0; self.outlet_flows.len()];
         for (ph, b) in self.bulk.iter_mut().enumerate() {
             if self.case.phases[ph].kind != PhaseKind::Fluid {
                 continue;
@@ -463,15 +475,44 @@ impl Solver {
             // moved (the inventory's), plus the through-flow's further copies.
             b.debt += (s - 1.0) * (now[ph] - b.reference - b.open_flow) + b.open_virtual;
             (b.open_flow, b.open_virtual) = (0.0, 0.0);
+            let cp = self.case.phases[ph].heat_cap;
+            // A fluid that flows through holds its debt as the physical fluid would hold an
+            // excess: the further copies of the through-flow carry it out, the fraction `x`
+            // of the inventory they pass in this step (at S = 1000 the oil-jet housing's
+            // oil passes half its inventory per flow step). Paid into the fluid instead, it
+            // comes back S - 1 times through the walls and the outlets within a step or two:
+            // a loop that rings. What stays is paid at beta, less the share that leaves.
+            let mass = capacity[ph] / cp;
+            let x = if b.drains.is_empty() || mass <= 0.0 {
+                0.0
+            } else {
+                -(-(s - 1.0) * feed[ph] * dt / mass).exp_m1()
+            };
+            let out = x * b.debt;
+            b.debt -= out;
+            for (c, d) in carried.iter_mut().zip(&b.drains) {
+                *c += out * d.share;
+            }
             let f = (b.loss_rate * dt + b.held_share).min(1.0);
             let beta = if 2.0 * s * f > 1.0 {
                 (f / (2.0 * s * f - 1.0)).min(1.0)
             } else {
                 1.0
-            };
+            } * (1.0 - x);
             if capacity[ph] > 0.0 {
                 shift[ph] = beta * b.debt / capacity[ph];
+                // What the outlets take lately moves with the fluid: the further copies of
+                // the through-flow then carry a payment out at once, not a residence time
+                // later (a loop with that delay and S - 1 times the flow's gain oscillates
+                // and grows).
+                for d in &mut b.drains {
+                    d.temp += shift[ph];
+                    d.per_kg += cp * shift[ph];
+                }
             }
+        }
+        for (f, c) in self.outlet_flows.iter_mut().zip(carried) {
+            f.energy += c;
         }
         for i in 0..p.len() {
             let d = shift[p.phase[i] as usize];
