@@ -100,6 +100,35 @@ fn mass_in_equals_mass_out_in_a_straight_pipe() {
     assert!(fi.particles > 300);
 }
 
+#[test]
+fn mass_in_equals_mass_out_over_twenty_flow_throughs() {
+    // After two flow-through times of settling, twenty more (2 s at 0.2 m/s along 20 mm):
+    // the feed and the drain agree within 0.2 % and the inventory does not drift (whole
+    // particles leave, so it moves by a few of its 200 around its mean, and comes back).
+    let mut s = solver(&pipe(0.02, 1.7, 320.0, ""));
+    s.advance_by(0.2).unwrap();
+    let (i0, o0, n0) = (
+        s.inlet_flows()[0].mass,
+        s.outlet_flows()[0].mass,
+        count(&s, 0) as i64,
+    );
+    let mut swing: i64 = 0;
+    for _ in 0..20 {
+        s.advance_by(0.1).unwrap();
+        swing = swing.max((count(&s, 0) as i64 - n0).abs());
+    }
+    let (di, dout) = (s.inlet_flows()[0].mass - i0, s.outlet_flows()[0].mass - o0);
+    let rel = (di - dout) / di;
+    println!(
+        "20 flow-throughs at 10 across: in {di:.6e} kg, out {dout:.6e} kg per metre, (in - \
+         out) / in = {:+.4} %; the inventory ({n0} particles with the buffer) within {swing} \
+         particles of where it began",
+        100.0 * rel
+    );
+    assert!(rel.abs() < 0.002, "{rel}");
+    assert!(swing <= 10, "the inventory drifted by {swing} particles");
+}
+
 /// The terms of the energy budget since the start [J]: stored change, walls' heat into the
 /// fluid, inlets in, outlets out, temperature regions.
 fn budget(s: &Solver, stored0: f64) -> (f64, f64, f64, f64, f64) {
