@@ -6,7 +6,7 @@ sump and cooler of examples/oil_sump.py (pythonfmu), the master of examples/oil_
     sph-thermal check examples/oil_jet_winding.toml      (tau_f, tau_s and the largest S)
     pythonfmu build -f examples/oil_sump.py -d output
     python examples/drive_cycle.py output/oil_jet_winding.fmu output/OilSump.fmu \\
-        --accel 2000 --plot docs/img/drive_cycle.png
+        --accel 1000 --plot docs/img/drive_cycle.png
 
 The cycle: the vehicle speed of UN GTR 15's WLTC class 3b at 1 Hz
 (examples/data/wltc_class3b.csv), linear in between.
@@ -207,7 +207,7 @@ def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("sph_fmu")
     p.add_argument("sump_fmu")
-    p.add_argument("--accel", type=float, default=2000.0, help="thermal acceleration S")
+    p.add_argument("--accel", type=float, default=1000.0, help="thermal acceleration S")
     p.add_argument("--step", type=float, default=1.0, help="communication step [s]")
     p.add_argument("--t-end", type=float, default=1800.0)
     p.add_argument("--plot")
