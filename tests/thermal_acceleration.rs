@@ -416,3 +416,39 @@ fn as_an_fmu_the_parameter_sets_s_and_the_outputs_stay_physical() {
         );
     }
 }
+
+#[test]
+fn a_probe_run_measures_the_walls_conductance_within_the_bound() {
+    // The bound takes the whole boundary wetted at k_h / dx (the first fluid layer at the bulk
+    // temperature); the flow passes less: the probe's conductance is below it, its tau_s and
+    // quasi-steady limit above, and the probe's G is what the wall gives over its excess.
+    let mut s = solver(&channel(20.0));
+    s.set_external("winding", 300.0, 0.0).unwrap();
+    let bound = s.time_scales().unwrap();
+    let ts = s.probe_time_scales(0.05).unwrap();
+    let (b, p) = (&bound.solids[0], &ts.solids[0]);
+    println!(
+        "winding: bound G {:.4e} W/K (tau_s {:.4e} s, S <= {:.2}); probe over 0.05 s of flow: G \
+         {:.4e} W/K (tau_s {:.4e} s, S <= {:.2})",
+        b.conductance, b.tau, bound.max_acceleration, p.conductance, p.tau, ts.max_acceleration
+    );
+    assert!(p.probed && !b.probed);
+    assert!(p.conductance > 0.0 && p.conductance < b.conductance);
+    assert!(p.tau > b.tau && ts.max_acceleration >= bound.max_acceleration);
+    // The probe advanced the case by 0.05 s of the flow's time.
+    assert!((s.flow_elapsed() - 0.05).abs() < 1e-12);
+    // A case at rest has no flow to probe.
+    let mut rest = Solver::new(
+        Case::from_toml(
+            "[simulation]\ndimension = 2\ndx = 0.001\nend_time = 1.0\nenergy_transport = true\n\
+             [domain]\nlo = [0.0, 0.0]\nhi = [0.01, 0.01]\n\
+             [[phase]]\nname = \"a\"\ntype = \"WALL\"\nevolve_temp = true\nrho_0 = 1.0\ntemp_0 = 300.0\nheat_cap = 1.0\nheat_cond = 1.0\n\
+             [[region]]\nphase = \"a\"\nshape = \"box\"\nlo = [0.0, 0.0]\nhi = [0.01, 0.01]\n",
+            "<rest>",
+            std::path::Path::new("."),
+        )
+        .unwrap(),
+    )
+    .unwrap();
+    assert!(rest.probe_time_scales(0.05).is_err());
+}

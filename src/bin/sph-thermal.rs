@@ -95,6 +95,11 @@ enum Command {
         /// Power iterations for the measured stability limit (0 to skip).
         #[arg(long, default_value_t = 200)]
         stability_iterations: usize,
+        /// A moving case with thermal acceleration: also run it for this much of the flow's
+        /// own time [s] and measure each evolving wall's conductance (its heat over its excess
+        /// above the feed) for tau_s, instead of only bounding it.
+        #[arg(long)]
+        probe: Option<f64>,
     },
     /// Simulate a case to its end time, writing monitors (CSV) and particles (VTK).
     Run {
@@ -163,7 +168,8 @@ fn main() -> ExitCode {
         Command::Check {
             case,
             stability_iterations,
-        } => check(&case, stability_iterations),
+            probe,
+        } => check(&case, stability_iterations, probe),
         Command::Run {
             case,
             output,
@@ -201,7 +207,7 @@ fn main() -> ExitCode {
 
 type Result<T> = std::result::Result<T, Box<dyn std::error::Error + Send + Sync>>;
 
-fn check(path: &Path, iterations: usize) -> Result<()> {
+fn check(path: &Path, iterations: usize, probe: Option<f64>) -> Result<()> {
     let case = Case::load(path)?;
     let estimate = sph_thermal::geometry::check_budget(&case)?;
     let solver = Solver::new(case)?;
@@ -427,7 +433,29 @@ fn check(path: &Path, iterations: usize) -> Result<()> {
             sph_thermal::solver::QUASI_STEADY_MARGIN,
             ts.max_acceleration
         );
-        if let Some(w) = ts.warning(accel) {
+        let probed = match probe {
+            Some(span) => {
+                let mut probe = Solver::new(solver.case().clone())?;
+                let ts = probe.probe_time_scales(span)?;
+                for w in ts.solids.iter().filter(|w| w.probed) {
+                    say!(
+                        "  probe over {} s of the flow's time: wall {:?} gives G = {:.4e} W/K (its heat over its excess above the feed, second half), tau_s = {:.4e} s",
+                        sph_thermal::Num(span),
+                        w.name,
+                        w.conductance,
+                        w.tau
+                    );
+                }
+                say!(
+                    "  largest S with the probe's tau_s / S >= {} tau_f: {:.4}",
+                    sph_thermal::solver::QUASI_STEADY_MARGIN,
+                    ts.max_acceleration
+                );
+                Some(ts)
+            }
+            None => None,
+        };
+        if let Some(w) = probed.as_ref().unwrap_or(&ts).warning(accel) {
             say!("warning: {w}");
         }
     }

@@ -31,7 +31,7 @@
 //! [`DRAIN_MEMORY`] particles an outlet took, not at one particle's temperature. The debt's
 //! gain leaves out the flow's own inflow and outflow and takes the further copies instead.
 
-use super::Solver;
+use super::{Solver, SolverError};
 use crate::case::PhaseKind;
 
 /// What an outlet takes of a fluid phase, lately (see [`Bulk::drains`]).
@@ -557,6 +557,9 @@ pub struct SolidScale {
     /// The boundary's area [m^2; 2D: m per metre].
     pub area: f64,
     pub tau: f64,
+    /// Whether the conductance was measured by a probe run ([`Solver::probe_time_scales`])
+    /// rather than bounded from the case.
+    pub probed: bool,
 }
 
 /// The time scales that bound the thermal acceleration (physics.md §7): quasi-steady flow
@@ -696,6 +699,7 @@ impl Solver {
                 conductance,
                 area,
                 tau: capacity / conductance,
+                probed: false,
             });
         }
         let tau_min = solids
@@ -709,6 +713,83 @@ impl Solver {
             solids,
             max_acceleration: (tau_min / (QUASI_STEADY_MARGIN * flow)).max(1.0),
         })
+    }
+
+    /// [`Self::time_scales`] with each evolving wall's conductance measured by a probe run
+    /// instead of bounded: the case advances `flow_span` of the flow's time (as it is set: its
+    /// acceleration, sources and inputs), and over the second half each evolving wall's heat
+    /// to its surroundings over its mean excess above the sink (the inlets' feed temperature,
+    /// weighted by their mass flows, or without feed the fluid's mean temperature) is its
+    /// conductance, plus its Robin `G_ext`. A wall with no measurable excess (within 1e-6 K)
+    /// keeps the bound. The solver is advanced by the probe.
+    pub fn probe_time_scales(&mut self, flow_span: f64) -> Result<TimeScales, SolverError> {
+        let mut ts = self.time_scales().ok_or(SolverError::BadOperatingPoint {
+            what: "a probe run".into(),
+            why: "the case has no moving fluid with the energy equation to probe".into(),
+        })?;
+        if !(flow_span.is_finite() && flow_span > 0.0) {
+            return Err(SolverError::BadTime(flow_span));
+        }
+        let half = 0.5 * flow_span * self.accel;
+        self.advance_by(half)?;
+        let walls = |s: &Solver| -> Vec<(f64, f64)> {
+            let m = s.monitors();
+            ts.solids
+                .iter()
+                .map(|w| {
+                    let m = m
+                        .walls
+                        .iter()
+                        .find(|x| x.name == w.name)
+                        .expect("a wall monitor");
+                    (m.energy, m.t_mean)
+                })
+                .collect()
+        };
+        let sink = |s: &Solver| -> f64 {
+            let fed: f64 = s.inlet_flows.iter().map(|f| f.mass_flow).sum();
+            if fed > 0.0 {
+                s.inlet_flows
+                    .iter()
+                    .map(|f| f.mass_flow * f.temperature)
+                    .sum::<f64>()
+                    / fed
+            } else {
+                let m = s.monitors();
+                let (mut c, mut ct) = (0.0, 0.0);
+                for f in m.fluids.iter().filter(|f| f.t_mean.is_finite()) {
+                    let mass = s.phase_mass(s.case.phase_index(&f.name).expect("a fluid"));
+                    c += mass;
+                    ct += mass * f.t_mean;
+                }
+                ct / c
+            }
+        };
+        let (before, sink0) = (walls(self), sink(self));
+        self.advance_by(half)?;
+        let (after, sink1) = (walls(self), sink(self));
+        let t_sink = 0.5 * (sink0 + sink1);
+        for (w, (b, a)) in ts.solids.iter_mut().zip(before.iter().zip(&after)) {
+            let q = (a.0 - b.0) / half;
+            let excess = 0.5 * (a.1 + b.1) - t_sink;
+            let pi = self
+                .case
+                .phase_index(&w.name)
+                .expect("an evolving wall's phase");
+            if excess.abs() > 1e-6 && q / excess > 0.0 {
+                w.conductance = q / excess + self.robin_g[pi];
+                w.tau = w.capacity / w.conductance;
+                w.probed = true;
+            }
+        }
+        let tau_min = ts
+            .solids
+            .iter()
+            .map(|s| s.tau)
+            .filter(|t| t.is_finite())
+            .fold(f64::INFINITY, f64::min);
+        ts.max_acceleration = (tau_min / (QUASI_STEADY_MARGIN * ts.flow)).max(1.0);
+        Ok(ts)
     }
 
     /// The stable-step bounds now [s]: the fluid's (acoustic, viscous, body force; `None` at
