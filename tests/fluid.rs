@@ -941,3 +941,45 @@ fn a_wall_whose_motion_starts_away_from_its_geometry_finds_its_neighbours_from_t
     }
     assert!(worst < 1e-9, "{worst}");
 }
+
+#[test]
+fn a_free_surface_blob_thrown_at_a_wall_does_not_pass_into_it() {
+    // A 3 x 3 blob at the pressure floor (negative_pressure = false) falls 10 mm sideways at
+    // 40 m/s^2 onto a wall three layers thick and is pressed on it: no particle passes the
+    // wall's face (its first layer lies 0.5 dx inside it), and none leaves the box. (The
+    // impact compresses the blob, so the wall's pressure holds it without the wall guard; the
+    // guard, for a lone particle at the pressure floor drifting in, has its unit test in
+    // physics::fluid.)
+    let case = Case::from_toml(
+        "[simulation]\ndimension = 2\ndx = 0.001\nend_time = 1.0\nfluid_dynamics = true\n\
+         gravity = [-40.0, 0.0]\nsound_speed = 20.0\nnegative_pressure = false\n\
+         [domain]\nlo = [0.0, 0.0]\nhi = [0.02, 0.02]\n\
+         [[phase]]\nname = \"oil\"\ntype = \"FLUID\"\nrho_0 = 850.0\ntemp_0 = 300.0\nheat_cap = 2000.0\nheat_cond = 0.13\ndyn_visc = 0.005\n\
+         [[phase]]\nname = \"steel\"\ntype = \"WALL\"\nrho_0 = 7850.0\ntemp_0 = 300.0\nheat_cap = 470.0\nheat_cond = 45.0\n\
+         [[region]]\nphase = \"steel\"\nshape = \"box\"\nlo = [0.0, 0.0]\nhi = [0.02, 0.003]\n\
+         [[region]]\nphase = \"steel\"\nshape = \"box\"\nlo = [0.0, 0.017]\nhi = [0.02, 0.02]\n\
+         [[region]]\nphase = \"steel\"\nshape = \"box\"\nlo = [0.0, 0.003]\nhi = [0.003, 0.017]\n\
+         [[region]]\nphase = \"steel\"\nshape = \"box\"\nlo = [0.017, 0.003]\nhi = [0.02, 0.017]\n\
+         [[region]]\nphase = \"oil\"\nshape = \"box\"\nlo = [0.013, 0.009]\nhi = [0.016, 0.012]\n",
+        "<blob>",
+        std::path::Path::new("."),
+    )
+    .unwrap();
+    let mut s = Solver::new(case).unwrap();
+    let mut closest = f64::INFINITY;
+    for _ in 0..40 {
+        s.advance_by(0.005).unwrap();
+        let p = s.particles();
+        for i in (0..p.len()).filter(|&i| p.phase[i] == 0) {
+            closest = closest.min(p.x[i]);
+        }
+    }
+    println!(
+        "blob against the left wall over 0.2 s: closest x {:.4} mm (the wall's face at 3 mm)",
+        1e3 * closest
+    );
+    assert!(
+        closest > 0.003,
+        "a particle passed the wall's face: x = {closest}"
+    );
+}

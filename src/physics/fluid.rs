@@ -905,6 +905,45 @@ impl Fluid {
         }
     }
 
+    /// No fluid particle moves into a wall: one closer than `min_dist` to a wall particle and
+    /// moving toward it (relative to that particle) loses the velocity of that approach. A
+    /// free-surface particle at the pressure floor (`negative_pressure = false`) feels no
+    /// push from an Adami wall, whose pressure is the fluid's around it (zero there), and its
+    /// continuity density stays on the floor while the film it leaves recedes: it drifted
+    /// through a three-layer housing in 40 ms. Returns how many particles were stopped.
+    pub fn guard_walls(&self, parts: &mut Particles, cells: &CellList, min_dist: f64) -> usize {
+        let p = &*parts;
+        let fixes: Vec<(usize, [f64; 3])> = (0..p.len())
+            .into_par_iter()
+            .filter_map(|i| {
+                if !self.is_fluid(p.phase[i]) || p.buffer[i] != 0 || !cells.meets_other_phases(i) {
+                    return None;
+                }
+                let mut best = (min_dist * min_dist, usize::MAX, [0.0; 3]);
+                cells.for_each_neighbour(p, i, |j, r, r2| {
+                    if !self.is_fluid(p.phase[j]) && r2 > 0.0 && r2 < best.0 {
+                        best = (r2, j, r);
+                    }
+                });
+                let (r2, j, r) = best;
+                if j == usize::MAX {
+                    return None;
+                }
+                let (vi, vj) = (p.velocity(i), p.velocity(j));
+                let rel = [vi[0] - vj[0], vi[1] - vj[1], vi[2] - vj[2]];
+                // r = x_i - x_j: the particle approaches the wall where rel . r < 0.
+                let vn = dot(rel, r) / r2;
+                (vn < 0.0).then(|| (i, [-vn * r[0], -vn * r[1], -vn * r[2]]))
+            })
+            .collect();
+        for &(i, dv) in &fixes {
+            parts.vx[i] += dv[0];
+            parts.vy[i] += dv[1];
+            parts.vz[i] += dv[2];
+        }
+        fixes.len()
+    }
+
     /// A whole step of the densities at the rates of [`Self::continuity`]. Without tension a
     /// density below rho_0 is floored there (zero pressure): a particle leaving a free
     /// surface carries no suction, and no runaway expansion.
@@ -1247,6 +1286,58 @@ mod tests {
 
     use super::*;
     use crate::case::Case;
+
+    #[test]
+    fn the_wall_guard_stops_only_an_approach_closer_than_its_distance() {
+        // A wall three layers deep (its top layer at y = 2.5 mm) and a row of fluid above it
+        // (y = 3.5 mm). One fluid particle is put 0.4 dx above a wall particle moving down and
+        // sideways, one as close moving up, one a spacing above moving down: only the first
+        // loses its approach (the normal is the direction from its nearest wall particle),
+        // and keeps its sideways speed.
+        let src = "[simulation]\ndimension = 2\ndx = 0.001\nend_time = 1.0\nfluid_dynamics = true\n\
+                   sound_speed = 20.0\nnegative_pressure = false\n\
+                   [domain]\nlo = [0.0, 0.0]\nhi = [0.01, 0.01]\n\
+                   [[phase]]\nname = \"oil\"\ntype = \"FLUID\"\nrho_0 = 850.0\ntemp_0 = 300.0\nheat_cap = 2000.0\nheat_cond = 0.13\ndyn_visc = 0.01\n\
+                   [[phase]]\nname = \"steel\"\ntype = \"WALL\"\nrho_0 = 7850.0\ntemp_0 = 300.0\nheat_cap = 470.0\nheat_cond = 45.0\n\
+                   [[region]]\nphase = \"steel\"\nshape = \"box\"\nlo = [0.0, 0.0]\nhi = [0.01, 0.003]\n\
+                   [[region]]\nphase = \"oil\"\nshape = \"box\"\nlo = [0.002, 0.003]\nhi = [0.008, 0.004]\n";
+        let case = Case::from_toml(src, "case.toml", Path::new(".")).unwrap();
+        let fluid = Fluid::new(&case).unwrap();
+        let mut parts = crate::geometry::generate(&case).unwrap();
+        let oil: Vec<usize> = (0..parts.len()).filter(|&i| parts.phase[i] == 0).collect();
+        let at = |parts: &Particles, x: f64| {
+            *oil.iter()
+                .find(|&&i| (parts.x[i] - x).abs() < 1e-9)
+                .expect("a fluid particle there")
+        };
+        let (near_in, near_out, far) = (at(&parts, 0.0035), at(&parts, 0.0055), at(&parts, 0.0075));
+        parts.y[near_in] = 0.0029;
+        (parts.vx[near_in], parts.vy[near_in]) = (0.1, -0.2);
+        parts.y[near_out] = 0.0029;
+        (parts.vx[near_out], parts.vy[near_out]) = (0.1, 0.2);
+        (parts.vx[far], parts.vy[far]) = (0.0, -0.2);
+        let kernel = crate::kernel::make(case.simulation.kernel, case.simulation.h(), 2);
+        let mut cells = CellList::new(&case.domain, 2, kernel.support());
+        cells.sort(&mut parts);
+        // The sort reorders the particles: find them again by position and speed.
+        let find = |parts: &Particles, x: f64, vy: f64| {
+            (0..parts.len())
+                .find(|&i| {
+                    parts.phase[i] == 0 && (parts.x[i] - x).abs() < 1e-9 && parts.vy[i] == vy
+                })
+                .unwrap()
+        };
+        let (a, b, c) = (
+            find(&parts, 0.0035, -0.2),
+            find(&parts, 0.0055, 0.2),
+            find(&parts, 0.0075, -0.2),
+        );
+        let stopped = fluid.guard_walls(&mut parts, &cells, 0.0005);
+        assert_eq!(stopped, 1);
+        assert!((parts.vx[a] - 0.1).abs() < 1e-15 && parts.vy[a].abs() < 1e-15);
+        assert_eq!((parts.vx[b], parts.vy[b]), (0.1, 0.2));
+        assert_eq!((parts.vx[c], parts.vy[c]), (0.0, -0.2));
+    }
 
     #[test]
     fn continuity_wall_states_and_forces_over_runs_match_the_pair_by_pair_sums() {
