@@ -39,7 +39,7 @@ import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from oil_jet_circuit import HOUSING_T, JETS, PUMP, get, load, put  # noqa: E402
+from oil_jet_circuit import HOUSING_T, close, couple, get, load  # noqa: E402
 
 DATA = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "wltc_class3b.csv")
 MASS = 1600.0  # vehicle [kg]
@@ -99,16 +99,7 @@ def run(sph_path, sump_path, accel, h, t_end, progress):
     steps = round(t_end / h)
     for k in range(steps):
         rpm, q_in = operating_point(trace, t, h)
-        t_sump = get(sump, "T")
-        for j in JETS:
-            put(sph, **{f"{j}__T": t_sump, f"{j}__mdot": PUMP})
-        put(sph, rotor__rpm=rpm, winding__Q_in=q_in, housing__T=HOUSING_T, rotor__T=HOUSING_T)
-        sph.doStep(currentCommunicationPoint=t, communicationStepSize=h)
-        drain_mdot, drain_h, drain_t = get(sph, "drain.mdot", "drain.H", "drain.T")
-        fed_mdot = sum(get(sph, f"{j}.mdot_delivered") for j in JETS)
-        fed_h = sum(get(sph, f"{j}.H") for j in JETS)
-        put(sump, mdot_in=drain_mdot, H_in=drain_h, mdot_out=fed_mdot, H_out=fed_h)
-        sump.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+        drain_mdot, drain_t, fed_mdot = couple(sph, sump, t, h, rpm, q_in)
         t = (k + 1) * h
         q_housing, q_rotor = get(sph, "housing.Q", "rotor.Q")
         heat["copper"] += q_in * h
@@ -126,18 +117,8 @@ def run(sph_path, sump_path, accel, h, t_end, progress):
                   f"winding {w_t:8.3f} K  to oil {w_q:7.3f} W  sump {r['sump_T']:8.3f} K  "
                   f"oil {1e3 * oil_m:6.2f} g  wall {time.time() - start:7.0f} s", flush=True)
     wall = time.time() - start
-    stored = get(sph, "stored_energy") - stored0
-    in_sump = get(sump, "E") - sump0
-    cooler = get(sump, "E_cooler")
-    given = heat["copper"] + heat["housing"] + heat["rotor"]
-    scale = max(abs(given), abs(stored), abs(in_sump), abs(cooler))
-    mass = get(sph, "oil.mass") + get(sump, "M")
-    budget = dict(heat, stored_sph=stored, stored_sump=in_sump, cooler=cooler,
-                  relative_error=abs(given - stored - in_sump - cooler) / scale,
-                  mass_error=abs(mass - mass0) / mass0, wall=wall)
-    for f in (sph, sump):
-        f.terminate()
-        f.freeInstance()
+    budget = close(sph, sump, heat, stored0, sump0, mass0)
+    budget["wall"] = wall
     return rows, budget
 
 

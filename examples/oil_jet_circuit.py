@@ -75,16 +75,7 @@ def circuit(sph_path, sump_path, t_end=0.1, h=0.005):
     heat = dict(copper=0.0, housing=0.0, rotor=0.0)
     for k in range(round(t_end / h)):
         rpm, q_in = cycle(t + h)
-        t_sump = get(sump, "T")
-        for j in JETS:
-            put(sph, **{f"{j}__T": t_sump, f"{j}__mdot": PUMP})
-        put(sph, rotor__rpm=rpm, winding__Q_in=q_in, housing__T=HOUSING_T, rotor__T=HOUSING_T)
-        sph.doStep(currentCommunicationPoint=t, communicationStepSize=h)
-        drain_mdot, drain_h, drain_t = get(sph, "drain.mdot", "drain.H", "drain.T")
-        fed_mdot = sum(get(sph, f"{j}.mdot_delivered") for j in JETS)
-        fed_h = sum(get(sph, f"{j}.H") for j in JETS)
-        put(sump, mdot_in=drain_mdot, H_in=drain_h, mdot_out=fed_mdot, H_out=fed_h)
-        sump.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+        drain_mdot, drain_t, fed_mdot = couple(sph, sump, t, h, rpm, q_in)
         t = (k + 1) * h
         heat["copper"] += q_in * h
         heat["housing"] += get(sph, "housing.Q") * h
@@ -93,6 +84,31 @@ def circuit(sph_path, sump_path, t_end=0.1, h=0.005):
         rows.append(dict(t=t, rpm=rpm, q_in=q_in, winding_T=w_t, winding_Q=w_q, oil_T=oil_t,
                          oil_mass=oil_m, sump_T=get(sump, "T"), drain_T=drain_t,
                          drain_mdot=drain_mdot, fed_mdot=fed_mdot))
+    budget = close(sph, sump, heat, stored0, sump0, mass0)
+    return rows, budget
+
+
+def couple(sph, sump, t, h, rpm, q_in):
+    """One communication step [t, t + h] of the circuit: the sump's temperature and the
+    pump's flow to the jets, the rotor's speed and the copper losses to the SPH model, which
+    steps; then what drained and what the jets delivered to the sump, which steps. Returns
+    the drain's mass flow and temperature and the jets' delivered mass flow."""
+    t_sump = get(sump, "T")
+    for j in JETS:
+        put(sph, **{f"{j}__T": t_sump, f"{j}__mdot": PUMP})
+    put(sph, rotor__rpm=rpm, winding__Q_in=q_in, housing__T=HOUSING_T, rotor__T=HOUSING_T)
+    sph.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+    drain_mdot, drain_h, drain_t = get(sph, "drain.mdot", "drain.H", "drain.T")
+    fed_mdot = sum(get(sph, f"{j}.mdot_delivered") for j in JETS)
+    fed_h = sum(get(sph, f"{j}.H") for j in JETS)
+    put(sump, mdot_in=drain_mdot, H_in=drain_h, mdot_out=fed_mdot, H_out=fed_h)
+    sump.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+    return drain_mdot, drain_t, fed_mdot
+
+
+def close(sph, sump, heat, stored0, sump0, mass0):
+    """The coupled energy budget (heat given = stored in the SPH model + in the sump + the
+    cooler) and the circuit's oil mass since the start, then both FMUs freed."""
     stored = get(sph, "stored_energy") - stored0
     in_sump = get(sump, "E") - sump0
     cooler = get(sump, "E_cooler")
@@ -106,7 +122,7 @@ def circuit(sph_path, sump_path, t_end=0.1, h=0.005):
         f.terminate()
         f.freeInstance()
         shutil.rmtree(f._unzipdir, ignore_errors=True)
-    return rows, budget
+    return budget
 
 
 def plot(rows, path):

@@ -375,6 +375,21 @@ impl Solver {
         }
     }
 
+    /// Per phase, the mass flow its inlets are set to [kg/s].
+    fn feed_rates(&self) -> Vec<f64> {
+        (0..self.case.phases.len())
+            .map(|ph| {
+                self.case
+                    .inlets
+                    .iter()
+                    .zip(&self.inlet_flows)
+                    .filter(|(inlet, _)| inlet.phase == ph)
+                    .map(|(_, f)| f.mass_flow)
+                    .sum()
+            })
+            .collect()
+    }
+
     /// Estimates how fast each fluid phase loses a uniform shift of its temperature (its
     /// conductance to the other phases, the outflow's `mdot cp`, its held regions), which sets
     /// how fast the bulk correction may pay out. Called before each correction: the fluid's
@@ -421,21 +436,12 @@ impl Solver {
                 }
             }
         }
-        let feed: Vec<f64> = (0..n)
-            .map(|ph| {
-                self.case
-                    .inlets
-                    .iter()
-                    .zip(&self.inlet_flows)
-                    .filter(|(inlet, _)| inlet.phase == ph)
-                    .map(|(_, f)| f.mass_flow * self.case.phases[ph].heat_cap)
-                    .sum::<f64>()
-            })
-            .collect();
+        let feed = self.feed_rates();
         for ph in 0..n {
+            let cp = self.case.phases[ph].heat_cap;
             let b = &mut self.bulk[ph];
             if capacity[ph] > 0.0 {
-                b.loss_rate = (conductance[ph] + feed[ph]) / capacity[ph];
+                b.loss_rate = (conductance[ph] + feed[ph] * cp) / capacity[ph];
                 b.held_share = held[ph] / capacity[ph];
             } else {
                 (b.loss_rate, b.held_share) = (0.0, 0.0);
@@ -453,17 +459,7 @@ impl Solver {
         }
         let s = self.accel;
         let (now, capacity) = self.fluid_totals();
-        let feed: Vec<f64> = (0..self.bulk.len())
-            .map(|ph| {
-                self.case
-                    .inlets
-                    .iter()
-                    .zip(&self.inlet_flows)
-                    .filter(|(inlet, _)| inlet.phase == ph)
-                    .map(|(_, f)| f.mass_flow)
-                    .sum()
-            })
-            .collect();
+        let feed = self.feed_rates();
         let p = &mut self.parts;
         let mut shift = vec![0.0; self.bulk.len()];
         let mut carried = vec![0.0; self.outlet_flows.len()];
