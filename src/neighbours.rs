@@ -380,16 +380,43 @@ impl CellList {
     /// Which particles have another phase within the radius plus the skin.
     fn find_mixed(&mut self, parts: &Particles) {
         let reach = cell_reach(self.radius);
+        let n = parts.len();
+        // In the sorted order, the first index from k on with another phase than k's: a run
+        // of candidates a..b holds only phase p when phase[a] = p and next_other[a] >= b. Such
+        // runs are skipped (all of them for a particle deep in a wall or away from the
+        // fluid: most of a housing's), and the search stops at the first other phase within
+        // reach. (A full search of every particle at every re-sort was a fifth of the
+        // oil-jet drive cycle's time: its jets re-sort every step or two.)
+        let phase = &parts.phase;
+        let mut next_other = vec![n as u32; n];
+        for k in (0..n.saturating_sub(1)).rev() {
+            next_other[k] = if phase[k + 1] != phase[k] {
+                (k + 1) as u32
+            } else {
+                next_other[k + 1]
+            };
+        }
         let mut mixed = std::mem::take(&mut self.mixed);
         mixed.clear();
-        mixed.resize(parts.len(), false);
+        mixed.resize(n, false);
+        let r2max = reach * reach;
+        let per_pair = !self.runs_exact();
+        let (xs, ys, zs) = (&parts.x[..], &parts.y[..], &parts.z[..]);
         mixed.par_iter_mut().enumerate().for_each(|(i, m)| {
-            let phase = parts.phase[i];
-            let mut other = false;
-            self.search_within(parts, i, reach * reach, |j, _, _| {
-                other |= parts.phase[j] != phase;
+            let (own, p) = (phase[i], parts.position(i));
+            *m = self.walk(i).any(|(range, [sx, sy, sz])| {
+                if phase[range.start] == own && next_other[range.start] as usize >= range.end {
+                    return false;
+                }
+                range.into_iter().any(|j| {
+                    let d = if per_pair {
+                        self.displacement(p, [xs[j], ys[j], zs[j]])
+                    } else {
+                        [p[0] - sx - xs[j], p[1] - sy - ys[j], p[2] - sz - zs[j]]
+                    };
+                    phase[j] != own && d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < r2max
+                })
             });
-            *m = other;
         });
         self.mixed = mixed;
     }

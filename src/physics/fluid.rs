@@ -39,6 +39,10 @@ pub struct WallState {
     pub viscosity: Vec<f64>,
     /// Whether each particle is fluid (the force pass selects a wall's viscosity by it).
     pub fluid: Vec<bool>,
+    /// The fluid's fields the wall sums read, and the walls' the wall guard reads,
+    /// gathered (kept to reuse their buffers).
+    gathered: Gathered,
+    walls: Gathered,
 }
 
 /// Rigid-body kinematics of moving wall particles (zero for fixed walls and fluid), in the
@@ -91,6 +95,12 @@ impl StepBounds {
         self.acoustic.min(self.viscous).min(self.body)
     }
 }
+
+/// The wall volume fraction `c_w` past which [`Fluid::guard_walls`] stops an approach: 1/2,
+/// the particle's centre on the wall's surface (lattice sums of the Wendland kernel at
+/// h = 1.5 dx: 0.500 there, 0.25 at the resting spacing, the same within 0.004 over a
+/// lattice square).
+pub const WALL_GUARD_LEVEL: f64 = 0.5;
 
 #[derive(Debug, Clone)]
 pub struct Fluid {
@@ -288,17 +298,68 @@ fn continuity_run<K: Kernel + ?Sized>(
     }
 }
 
-/// What the wall-state pass reads of every candidate.
-struct WallFields<'a> {
-    x: &'a [f64],
-    y: &'a [f64],
-    z: &'a [f64],
-    fluid: &'a [bool],
-    pressure: &'a [f64],
-    rho: &'a [f64],
-    vx: &'a [f64],
-    vy: &'a [f64],
-    vz: &'a [f64],
+/// One kind of particle's fields gathered in the sorted order, so that a run of candidates
+/// a..b holds the selected ones `start[a]..start[b]`: a wall particle's candidates are mostly
+/// walls, which add nothing to its fluid sums (a film on a housing had the wall-state pass
+/// scan ten wall candidates for each fluid one, a quarter of the oil-jet drive cycle's
+/// time), and the wall guard needs only a fluid particle's wall candidates.
+#[derive(Debug, Clone, Default)]
+struct Gathered {
+    /// Selected particles before each sorted index (`len + 1` entries).
+    start: Vec<u32>,
+    x: Vec<f64>,
+    y: Vec<f64>,
+    z: Vec<f64>,
+    /// Two scalars per particle: pressure and density (fluid), volume and 0 (walls).
+    a: Vec<f64>,
+    b: Vec<f64>,
+    vx: Vec<f64>,
+    vy: Vec<f64>,
+    vz: Vec<f64>,
+}
+
+impl Gathered {
+    fn gather(
+        &mut self,
+        parts: &Particles,
+        select: impl Fn(usize) -> bool,
+        scalars: impl Fn(usize) -> (f64, f64),
+    ) {
+        self.start.clear();
+        for v in [
+            &mut self.x,
+            &mut self.y,
+            &mut self.z,
+            &mut self.a,
+            &mut self.b,
+            &mut self.vx,
+            &mut self.vy,
+            &mut self.vz,
+        ] {
+            v.clear();
+        }
+        self.start.push(0);
+        for i in 0..parts.len() {
+            if select(i) {
+                let (a, b) = scalars(i);
+                self.x.push(parts.x[i]);
+                self.y.push(parts.y[i]);
+                self.z.push(parts.z[i]);
+                self.a.push(a);
+                self.b.push(b);
+                self.vx.push(parts.vx[i]);
+                self.vy.push(parts.vy[i]);
+                self.vz.push(parts.vz[i]);
+            }
+            self.start.push(self.x.len() as u32);
+        }
+    }
+
+    /// The gathered particles among the sorted candidates `range`.
+    #[inline(always)]
+    fn of(&self, range: std::ops::Range<usize>) -> std::ops::Range<usize> {
+        self.start[range.start] as usize..self.start[range.end] as usize
+    }
 }
 
 /// Kernel-weighted sums over a wall particle's fluid neighbours that its state is
@@ -355,27 +416,21 @@ fn wall_term<K: Kernel + ?Sized>(
     ]
 }
 
-/// [`WallSums`] of wall particle `i` over the runs of its candidates, [`LANES`] at a time;
-/// compiled per instruction set like `continuity_of`, with the same bits from every version.
+/// [`WallSums`] of wall particle `i` over the fluid among the runs of its candidates,
+/// [`LANES`] at a time; compiled per instruction set like `continuity_of`, with the same bits
+/// from every version.
 #[multiversion::multiversion(targets("x86_64+avx512f", "x86_64+avx2"))]
 fn wall_sums_of<K: Kernel + ?Sized>(
     cells: &CellList,
     kernel: &K,
-    f: &WallFields,
+    f: &Gathered,
     i: usize,
     p: [f64; 3],
     r2max: f64,
 ) -> WallSums {
     let n = f.x.len();
-    let (y, z, fl, pr, rho) = (
-        &f.y[..n],
-        &f.z[..n],
-        &f.fluid[..n],
-        &f.pressure[..n],
-        &f.rho[..n],
-    );
+    let (x, y, z, pr, rho) = (&f.x[..n], &f.y[..n], &f.z[..n], &f.a[..n], &f.b[..n]);
     let (vx, vy, vz) = (&f.vx[..n], &f.vy[..n], &f.vz[..n]);
-    let x = f.x;
     let mut acc = [[0.0f64; LANES]; 11];
     for (range, sh) in cells.runs(i) {
         let q = [p[0] - sh[0], p[1] - sh[1], p[2] - sh[2]];
@@ -384,7 +439,7 @@ fn wall_sums_of<K: Kernel + ?Sized>(
                 kernel,
                 [q[0] - x[j], q[1] - y[j], q[2] - z[j]],
                 r2max,
-                fl[j],
+                true,
                 pr[j],
                 rho[j],
                 [vx[j], vy[j], vz[j]],
@@ -392,20 +447,19 @@ fn wall_sums_of<K: Kernel + ?Sized>(
         };
         over_run(
             &mut acc,
-            range,
+            f.of(range),
             n,
             |acc, j, live| {
                 let lanes = |s: &[f64]| -> [f64; LANES] { s[j..j + LANES].try_into().unwrap() };
                 let (xj, yj, zj) = (lanes(x), lanes(y), lanes(z));
                 let (pj, rj) = (lanes(pr), lanes(rho));
                 let (vxj, vyj, vzj) = (lanes(vx), lanes(vy), lanes(vz));
-                let fj: [bool; LANES] = fl[j..j + LANES].try_into().unwrap();
                 for l in 0..LANES {
                     let t = wall_term(
                         kernel,
                         [q[0] - xj[l], q[1] - yj[l], q[2] - zj[l]],
                         r2max,
-                        fj[l] && l < live,
+                        l < live,
                         pj[l],
                         rj[l],
                         [vxj[l], vyj[l], vzj[l]],
@@ -423,6 +477,95 @@ fn wall_sums_of<K: Kernel + ?Sized>(
         );
     }
     WallSums::from_array(acc.map(|a| lane_sum(&a)))
+}
+
+/// One wall candidate's terms of the wall guard's sums: `V W`, `V grad_i W` and `V W v`;
+/// zero outside the radius (and for the particle itself, at r = 0 `grad W` vanishes and
+/// the particle is fluid, never gathered).
+#[inline(always)]
+fn guard_term<K: Kernel + ?Sized>(
+    kernel: &K,
+    d: [f64; 3],
+    r2max: f64,
+    live: bool,
+    volume: f64,
+    v: [f64; 3],
+) -> [f64; 7] {
+    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+    let r = r2.sqrt();
+    let on = r2 < r2max && live;
+    let w = if on { volume * kernel.w(r) } else { 0.0 };
+    let g = if on {
+        volume * kernel.dw_dr_over_r(r)
+    } else {
+        0.0
+    };
+    [
+        w,
+        g * d[0],
+        g * d[1],
+        g * d[2],
+        w * v[0],
+        w * v[1],
+        w * v[2],
+    ]
+}
+
+/// The wall guard's sums of fluid particle `i` over the walls among the runs of its
+/// candidates, [`LANES`] at a time (as `wall_sums_of`).
+#[multiversion::multiversion(targets("x86_64+avx512f", "x86_64+avx2"))]
+fn guard_sums_of<K: Kernel + ?Sized>(
+    cells: &CellList,
+    kernel: &K,
+    f: &Gathered,
+    i: usize,
+    p: [f64; 3],
+    r2max: f64,
+) -> [f64; 7] {
+    let n = f.x.len();
+    let (x, y, z, vol) = (&f.x[..n], &f.y[..n], &f.z[..n], &f.a[..n]);
+    let (vx, vy, vz) = (&f.vx[..n], &f.vy[..n], &f.vz[..n]);
+    let mut acc = [[0.0f64; LANES]; 7];
+    for (range, sh) in cells.runs(i) {
+        let q = [p[0] - sh[0], p[1] - sh[1], p[2] - sh[2]];
+        over_run(
+            &mut acc,
+            f.of(range),
+            n,
+            |acc, j, live| {
+                let lanes = |s: &[f64]| -> [f64; LANES] { s[j..j + LANES].try_into().unwrap() };
+                let (xj, yj, zj, vj) = (lanes(x), lanes(y), lanes(z), lanes(vol));
+                let (vxj, vyj, vzj) = (lanes(vx), lanes(vy), lanes(vz));
+                for l in 0..LANES {
+                    let t = guard_term(
+                        kernel,
+                        [q[0] - xj[l], q[1] - yj[l], q[2] - zj[l]],
+                        r2max,
+                        l < live,
+                        vj[l],
+                        [vxj[l], vyj[l], vzj[l]],
+                    );
+                    for (a, t) in acc.iter_mut().zip(t) {
+                        a[l] += t;
+                    }
+                }
+            },
+            |acc, l, j| {
+                let t = guard_term(
+                    kernel,
+                    [q[0] - x[j], q[1] - y[j], q[2] - z[j]],
+                    r2max,
+                    true,
+                    vol[j],
+                    [vx[j], vy[j], vz[j]],
+                );
+                for (a, t) in acc.iter_mut().zip(t) {
+                    a[l] += t;
+                }
+            },
+        );
+    }
+    acc.map(|a| lane_sum(&a))
 }
 
 /// What the run-based force pass reads of every candidate.
@@ -797,17 +940,11 @@ impl Fluid {
                 };
             });
         let (fluid, fluid_p) = (&out.fluid, &out.pressure);
-        let fields = WallFields {
-            x: &parts.x,
-            y: &parts.y,
-            z: &parts.z,
-            fluid,
-            pressure: fluid_p,
-            rho: &parts.rho,
-            vx: &parts.vx,
-            vy: &parts.vy,
-            vz: &parts.vz,
-        };
+        if runs {
+            out.gathered
+                .gather(parts, |i| fluid[i], |i| (fluid_p[i], parts.rho[i]));
+        }
+        let fields = &out.gathered;
         let r2max = cells.radius() * cells.radius();
         // The walls' pressures go to `density` first (the fluid's are read meanwhile), and
         // take their place below.
@@ -827,7 +964,7 @@ impl Fluid {
                 let s = if !cells.meets_other_phases(i) {
                     WallSums::default()
                 } else if runs {
-                    wall_sums_of(cells, kernel, &fields, i, parts.position(i), r2max)
+                    wall_sums_of(cells, kernel, fields, i, parts.position(i), r2max)
                 } else {
                     let mut s = [0.0; 11];
                     cells.for_each_neighbour(parts, i, |j, r, _| {
@@ -905,35 +1042,69 @@ impl Fluid {
         }
     }
 
-    /// No fluid particle moves into a wall: one closer than `min_dist` to a wall particle and
-    /// moving toward it (relative to that particle) loses the velocity of that approach. A
-    /// free-surface particle at the pressure floor (`negative_pressure = false`) feels no
-    /// push from an Adami wall, whose pressure is the fluid's around it (zero there), and its
-    /// continuity density stays on the floor while the film it leaves recedes: it drifted
-    /// through a three-layer housing in 40 ms. Returns how many particles were stopped.
-    pub fn guard_walls(&self, parts: &mut Particles, cells: &CellList, min_dist: f64) -> usize {
+    /// No fluid particle moves into a wall. A free-surface particle at the pressure floor
+    /// (`negative_pressure = false`) feels no push from an Adami wall, whose pressure is the
+    /// fluid's around it (zero there), and its continuity density stays on the floor while
+    /// the film it leaves recedes: one drifted through a three-layer housing in 40 ms.
+    ///
+    /// The wall is seen as the fluid's kernel sees it: its volume fraction `c_w = sum_j V_j
+    /// W_ij` over the wall particles, the direction into the fluid `n = -sum_j V_j grad_i
+    /// W_ij / |.|`, and its smoothed velocity. `c_w` is 1/2 where the particle's centre lies
+    /// on a wall's surface (half a spacing outside its first layer: half the kernel's support
+    /// is then wall) and about 1/4 a spacing farther out, where the fluid rests; a particle
+    /// with `c_w > WALL_GUARD_LEVEL` moving into the wall (relative to its smoothed velocity)
+    /// loses the normal part of that approach and keeps its tangential speed. Smoothed, the
+    /// wall has no gaps: the nearest wall particle is a leaky guide, since a particle moving
+    /// along a lattice axis through the centres of its squares passes every wall particle
+    /// at 0.71 dx (the oil-jet housing leaked so where its normal runs along x and z).
+    /// Returns how many particles were stopped.
+    pub fn guard_walls(
+        &self,
+        parts: &mut Particles,
+        cells: &CellList,
+        kernel: &(impl Kernel + ?Sized),
+        state: &mut WallState,
+    ) -> usize {
         let p = &*parts;
+        let runs = cells.runs_exact();
+        if runs {
+            state
+                .walls
+                .gather(p, |j| !self.is_fluid(p.phase[j]), |j| (p.volume(j), 0.0));
+        }
+        let walls = &state.walls;
+        let r2max = cells.radius() * cells.radius();
         let fixes: Vec<(usize, [f64; 3])> = (0..p.len())
             .into_par_iter()
             .filter_map(|i| {
                 if !self.is_fluid(p.phase[i]) || p.buffer[i] != 0 || !cells.meets_other_phases(i) {
                     return None;
                 }
-                let mut best = (min_dist * min_dist, usize::MAX, [0.0; 3]);
-                cells.for_each_neighbour(p, i, |j, r, r2| {
-                    if !self.is_fluid(p.phase[j]) && r2 > 0.0 && r2 < best.0 {
-                        best = (r2, j, r);
-                    }
-                });
-                let (r2, j, r) = best;
-                if j == usize::MAX {
+                let s = if runs {
+                    guard_sums_of(cells, kernel, walls, i, p.position(i), r2max)
+                } else {
+                    let mut s = [0.0; 7];
+                    cells.for_each_neighbour(p, i, |j, r, _| {
+                        if !self.is_fluid(p.phase[j]) {
+                            let t = guard_term(kernel, r, r2max, true, p.volume(j), p.velocity(j));
+                            for (a, t) in s.iter_mut().zip(t) {
+                                *a += t;
+                            }
+                        }
+                    });
+                    s
+                };
+                let (c, grad, vw) = (s[0], [s[1], s[2], s[3]], [s[4], s[5], s[6]]);
+                let norm = dot(grad, grad).sqrt();
+                if c <= WALL_GUARD_LEVEL || norm == 0.0 {
                     return None;
                 }
-                let (vi, vj) = (p.velocity(i), p.velocity(j));
-                let rel = [vi[0] - vj[0], vi[1] - vj[1], vi[2] - vj[2]];
-                // r = x_i - x_j: the particle approaches the wall where rel . r < 0.
-                let vn = dot(rel, r) / r2;
-                (vn < 0.0).then(|| (i, [-vn * r[0], -vn * r[1], -vn * r[2]]))
+                // grad points into the wall (dW/dr < 0): n = -grad / |grad|.
+                let n = [-grad[0] / norm, -grad[1] / norm, -grad[2] / norm];
+                let vi = p.velocity(i);
+                let rel = [vi[0] - vw[0] / c, vi[1] - vw[1] / c, vi[2] - vw[2] / c];
+                let vn = dot(rel, n);
+                (vn < 0.0).then(|| (i, [-vn * n[0], -vn * n[1], -vn * n[2]]))
             })
             .collect();
         for &(i, dv) in &fixes {
@@ -1286,57 +1457,75 @@ mod tests {
 
     use super::*;
     use crate::case::Case;
+    use crate::kernel::with_kernel;
 
     #[test]
-    fn the_wall_guard_stops_only_an_approach_closer_than_its_distance() {
-        // A wall three layers deep (its top layer at y = 2.5 mm) and a row of fluid above it
-        // (y = 3.5 mm). One fluid particle is put 0.4 dx above a wall particle moving down and
-        // sideways, one as close moving up, one a spacing above moving down: only the first
-        // loses its approach (the normal is the direction from its nearest wall particle),
-        // and keeps its sideways speed.
-        let src = "[simulation]\ndimension = 2\ndx = 0.001\nend_time = 1.0\nfluid_dynamics = true\n\
+    fn the_wall_guard_stops_an_approach_past_the_walls_surface_even_between_its_particles() {
+        // A 3D wall three layers deep (its top layer at z = 2.5 mm, its surface at 3 mm) under
+        // a layer of fluid at rest height (z = 3.5 mm). Three fluid particles are put 0.3 dx
+        // above the top layer at the centre of a lattice square, where the nearest wall
+        // particle is 0.77 dx away (the gap a guard by the nearest particle leaks through):
+        // one moving down and sideways loses its approach and keeps its sideways speed, one
+        // moving up keeps all; one at rest height moving down keeps all (c_w = 1/4 there).
+        let src = "[simulation]\ndimension = 3\ndx = 0.001\nend_time = 1.0\nfluid_dynamics = true\n\
                    sound_speed = 20.0\nnegative_pressure = false\n\
-                   [domain]\nlo = [0.0, 0.0]\nhi = [0.01, 0.01]\n\
+                   [domain]\nlo = [0.0, 0.0, 0.0]\nhi = [0.01, 0.01, 0.005]\n\
                    [[phase]]\nname = \"oil\"\ntype = \"FLUID\"\nrho_0 = 850.0\ntemp_0 = 300.0\nheat_cap = 2000.0\nheat_cond = 0.13\ndyn_visc = 0.01\n\
                    [[phase]]\nname = \"steel\"\ntype = \"WALL\"\nrho_0 = 7850.0\ntemp_0 = 300.0\nheat_cap = 470.0\nheat_cond = 45.0\n\
-                   [[region]]\nphase = \"steel\"\nshape = \"box\"\nlo = [0.0, 0.0]\nhi = [0.01, 0.003]\n\
-                   [[region]]\nphase = \"oil\"\nshape = \"box\"\nlo = [0.002, 0.003]\nhi = [0.008, 0.004]\n";
+                   [[region]]\nphase = \"steel\"\nshape = \"box\"\nlo = [0.0, 0.0, 0.0]\nhi = [0.01, 0.01, 0.003]\n\
+                   [[region]]\nphase = \"oil\"\nshape = \"box\"\nlo = [0.002, 0.002, 0.003]\nhi = [0.008, 0.008, 0.004]\n";
         let case = Case::from_toml(src, "case.toml", Path::new(".")).unwrap();
         let fluid = Fluid::new(&case).unwrap();
         let mut parts = crate::geometry::generate(&case).unwrap();
-        let oil: Vec<usize> = (0..parts.len()).filter(|&i| parts.phase[i] == 0).collect();
-        let at = |parts: &Particles, x: f64| {
-            *oil.iter()
-                .find(|&&i| (parts.x[i] - x).abs() < 1e-9)
-                .expect("a fluid particle there")
-        };
-        let (near_in, near_out, far) = (at(&parts, 0.0035), at(&parts, 0.0055), at(&parts, 0.0075));
-        parts.y[near_in] = 0.0029;
-        (parts.vx[near_in], parts.vy[near_in]) = (0.1, -0.2);
-        parts.y[near_out] = 0.0029;
-        (parts.vx[near_out], parts.vy[near_out]) = (0.1, 0.2);
-        (parts.vx[far], parts.vy[far]) = (0.0, -0.2);
-        let kernel = crate::kernel::make(case.simulation.kernel, case.simulation.h(), 2);
-        let mut cells = CellList::new(&case.domain, 2, kernel.support());
-        cells.sort(&mut parts);
-        // The sort reorders the particles: find them again by position and speed.
-        let find = |parts: &Particles, x: f64, vy: f64| {
+        let at = |parts: &Particles, x: f64, y: f64| {
             (0..parts.len())
                 .find(|&i| {
-                    parts.phase[i] == 0 && (parts.x[i] - x).abs() < 1e-9 && parts.vy[i] == vy
+                    parts.phase[i] == 0
+                        && (parts.x[i] - x).abs() < 1e-9
+                        && (parts.y[i] - y).abs() < 1e-9
                 })
-                .unwrap()
+                .expect("a fluid particle there")
         };
-        let (a, b, c) = (
-            find(&parts, 0.0035, -0.2),
-            find(&parts, 0.0055, 0.2),
-            find(&parts, 0.0075, -0.2),
+        let (down, up, rest) = (
+            at(&parts, 0.0035, 0.0035),
+            at(&parts, 0.0065, 0.0065),
+            at(&parts, 0.0055, 0.0035),
         );
-        let stopped = fluid.guard_walls(&mut parts, &cells, 0.0005);
+        for (i, v) in [(down, [0.1, 0.05, -0.2]), (up, [0.1, 0.0, 0.2])] {
+            (parts.x[i], parts.y[i], parts.z[i]) =
+                (parts.x[i] + 0.0005, parts.y[i] + 0.0005, 0.0028);
+            (parts.vx[i], parts.vy[i], parts.vz[i]) = (v[0], v[1], v[2]);
+        }
+        parts.vz[rest] = -0.2;
+        let ids = [parts.id[down], parts.id[up], parts.id[rest]];
+        let kernel = crate::kernel::make(case.simulation.kernel, case.simulation.h(), 3);
+        let mut cells = CellList::new(&case.domain, 3, kernel.support());
+        cells.sort(&mut parts);
+        let find = |parts: &Particles, id| (0..parts.len()).find(|&i| parts.id[i] == id).unwrap();
+        let [a, b, c] = ids.map(|id| find(&parts, id));
+        // The nearest wall particle of the first is farther than the half spacing the old
+        // guard stopped at.
+        let nearest = (0..parts.len())
+            .filter(|&j| parts.phase[j] == 1)
+            .map(|j| {
+                let d = [
+                    parts.x[a] - parts.x[j],
+                    parts.y[a] - parts.y[j],
+                    parts.z[a] - parts.z[j],
+                ];
+                dot(d, d).sqrt()
+            })
+            .fold(f64::INFINITY, f64::min);
+        assert!(nearest > 0.00075, "{nearest}");
+        let mut state = WallState::default();
+        let stopped =
+            with_kernel!(&kernel, k => fluid.guard_walls(&mut parts, &cells, k, &mut state));
         assert_eq!(stopped, 1);
-        assert!((parts.vx[a] - 0.1).abs() < 1e-15 && parts.vy[a].abs() < 1e-15);
-        assert_eq!((parts.vx[b], parts.vy[b]), (0.1, 0.2));
-        assert_eq!((parts.vx[c], parts.vy[c]), (0.0, -0.2));
+        assert!((parts.vx[a] - 0.1).abs() < 1e-12, "{}", parts.vx[a]);
+        assert!((parts.vy[a] - 0.05).abs() < 1e-12, "{}", parts.vy[a]);
+        assert!(parts.vz[a].abs() < 1e-12, "{}", parts.vz[a]);
+        assert_eq!([parts.vx[b], parts.vy[b], parts.vz[b]], [0.1, 0.0, 0.2]);
+        assert_eq!([parts.vx[c], parts.vy[c], parts.vz[c]], [0.0, 0.0, -0.2]);
     }
 
     #[test]

@@ -145,7 +145,12 @@ impl Solver {
         self.profile.add(Pass::Continuity, t);
         let t = Instant::now();
         fluid.advance_density(&mut self.parts, &self.fluid_rates, dt);
-        fluid.guard_walls(&mut self.parts, &self.cells, 0.5 * self.case.simulation.dx);
+        with_kernel!(&self.kernel, k => fluid.guard_walls(
+            &mut self.parts,
+            &self.cells,
+            k,
+            &mut self.wall_state,
+        ));
         self.profile.add(Pass::Integrate, t);
         // Shifting from the positions at the start of the step (so a restored state, whose
         // neighbours are rebuilt from its positions, continues bit for bit).
