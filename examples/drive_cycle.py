@@ -20,9 +20,10 @@ current proportional to the torque), of which the share in the modelled end-wind
 The model's rotor turns at the motor's speed scaled by ROTOR_SCALE: its rim (radius 8 mm) then
 stays within the case's Mach limit (c0 = 15 m/s; 2 m/s at 2400 rpm).
 
-The sizes: the jets take about G = 0.05 W/K from the winding at this resolution (dx = 1.5 mm;
-examples/oil_jet_circuit.py's run: 1 to 6 W at 50 K), and the losses average a few watts over
-the cycle, so the winding settles tens of kelvin above the oil: neither running away nor at
+The sizes: once the housing has filled (15 g of oil after about 350 s) the jets take about
+G = 0.23 W/K from the winding at this resolution (dx = 1.5 mm), and the losses average 5.0 W
+over the cycle, so the winding settles about 20 K above the oil (328 K with the jets at 307 K;
+the whole cycle at S = 1000: 48 min on 2 cores, budget 7e-12): neither running away nor at
 ambient.
 
 Each communication step (STEP s of physical time, S times less of the flow's) the master sets

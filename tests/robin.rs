@@ -4,6 +4,8 @@
 
 use std::path::Path;
 
+mod common;
+
 use sph_thermal::fmi2::fmu_state;
 use sph_thermal::fmi2::instance::{Instance, Logger};
 use sph_thermal::fmi2::model_description::{guid, model_description};
@@ -188,4 +190,36 @@ fn robin_is_refused_where_it_cannot_apply() {
         .map(|e| e.to_string())
         .unwrap_or_default();
     assert!(err.contains("no outer surface"), "{err}");
+}
+
+#[test]
+fn a_robin_slab_converges_at_second_order_within_half_a_percent_of_its_swing() {
+    // Both faces Robin, the mean over Fo = 0.1 ... 1 against the series. The face is placed
+    // where the geometry is (the missing pairs' moment, the depth by the colour): before, the
+    // face acted 1.4 dx inside the body (Bi = 10: 5.95 % / 2.80 % at 10 / 20 across, first
+    // order); now 0.51 % / 0.13 %.
+    for bi in [0.1, 1.0, 10.0, 100.0] {
+        let (e10, e20) = (
+            common::walls::robin_slab(bi, 10),
+            common::walls::robin_slab(bi, 20),
+        );
+        println!(
+            "Robin slab Bi = {bi}: {e10:.4} % at 10 across, {e20:.4} % at 20 (ratio {:.2})",
+            e10 / e20
+        );
+        assert!(e20 < 0.5, "Bi = {bi}: {e20} %");
+        assert!(e10 / e20 >= 3.0, "Bi = {bi}: {e10} -> {e20}");
+    }
+}
+
+#[test]
+fn a_robin_cylinder_at_bi_ten_is_within_one_percent_of_its_swing() {
+    // A curved face: the staircase's particles between the lattice's depths read theirs from
+    // the colour (before: 7.6 % / 3.6 % at 10 / 20 spacings in radius).
+    let (e10, e20) = (
+        common::walls::robin_cylinder(10),
+        common::walls::robin_cylinder(20),
+    );
+    println!("Robin cylinder Bi = 10: {e10:.4} % at R = 10 dx, {e20:.4} % at 20 dx");
+    assert!(e20 < 1.0 && e10 / e20 > 2.5, "{e10} {e20}");
 }

@@ -93,6 +93,177 @@ fn lattice_sum(
     m
 }
 
+/// A particle near a phase's free face (no particle of any phase beyond it: the outside a
+/// Robin interface couples to), with what its missing neighbours would have carried.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FaceParticle {
+    pub id: u32,
+    /// `|sum_j a_ij (x_j - x_i)|` over all its neighbours [W m/K], each pair taken in the
+    /// particle's own material: in a full neighbourhood the pairs' first moment cancels
+    /// (whatever phases fill it), so this is the moment of the missing pairs, the
+    /// conductance they would give per unit of temperature gradient across the face. Over a
+    /// plane face it sums to `k A` (the lattice correction makes a full lattice's flux exact).
+    pub moment: f64,
+    /// Distance from the face [m], from the particle's colour (all particles, itself
+    /// included) by the continuum half-space profile of the kernel.
+    pub depth: f64,
+    /// The particle's conductivity [W/m/K].
+    pub heat_cond: f64,
+}
+
+/// The particles of `phase` near its free face, as [`FaceParticle`]s.
+pub fn free_face(
+    parts: &Particles,
+    cells: &CellList,
+    kernel: &(impl Kernel + ?Sized),
+    eta2: f64,
+    scale: f64,
+    dx: f64,
+    dim: usize,
+    phase: u16,
+) -> Vec<FaceParticle> {
+    let profile = HalfSpaceColour::new(kernel, dx, dim);
+    (0..parts.len())
+        .into_par_iter()
+        .filter(|&i| parts.phase[i] == phase)
+        .filter_map(|i| {
+            let mut m = [0.0; 3];
+            let mut scale_sum = 0.0;
+            let (vi, ki) = (parts.volume(i), parts.heat_cond[i]);
+            let mut chi = vi * kernel.w(0.0);
+            cells.for_each_neighbour(parts, i, |j, r, r2| {
+                if r2 == 0.0 {
+                    return;
+                }
+                // The pair as if `j` were of `i`'s material (the ghosts beyond the face are
+                // the body continued): the moment is then the neighbourhood's geometry only,
+                // and cancels along faces that touch another material too.
+                let a = 2.0 * vi * parts.volume(j) * ki * (-pair_factor(kernel, r2, eta2)) * scale;
+                for k in 0..3 {
+                    m[k] -= a * r[k];
+                }
+                scale_sum += a * r2.sqrt();
+                chi += parts.volume(j) * kernel.w(r2.sqrt());
+            });
+            let moment = (m[0] * m[0] + m[1] * m[1] + m[2] * m[2]).sqrt();
+            // Inside the body and along faces that touch other particles the moment cancels
+            // to round-off.
+            (moment > 1e-6 * scale_sum).then(|| FaceParticle {
+                id: parts.id[i],
+                moment,
+                depth: profile.depth(chi),
+                heat_cond: parts.heat_cond[i],
+            })
+        })
+        .collect()
+}
+
+/// The colour (`sum V_j W`, itself included) of a lattice particle at `depth` below a plane
+/// face its lattice (spacing `dx`, aligned with the face) fills.
+fn lattice_colour(kernel: &(impl Kernel + ?Sized), dx: f64, dim: usize, depth: f64) -> f64 {
+    let n = (kernel.support() / dx).ceil() as i64 + 1;
+    let vol = dx.powi(dim as i32);
+    let lateral = if dim == 3 { n } else { 0 };
+    let mut chi = 0.0;
+    // Layers at depth + k dx inside the body (k from the shallowest one down).
+    let first = -((depth / dx - 1e-9).floor() as i64);
+    for k in first..=n {
+        for a in -n..=n {
+            for b in -lateral..=lateral {
+                let r2 = ((k * k + a * a + b * b) as f64) * dx * dx;
+                chi += vol * kernel.w(r2.sqrt());
+            }
+        }
+    }
+    chi
+}
+
+/// The colour `chi(d)` of a point at depth `d` inside a half-space filled at unit density
+/// (the fraction of the kernel's weight inside), tabulated from the kernel's radial profile,
+/// and its inverse.
+struct HalfSpaceColour {
+    support: f64,
+    /// chi at depths `k * support / (len - 1)` (1/2 to 1).
+    table: Vec<f64>,
+}
+
+impl HalfSpaceColour {
+    fn new(kernel: &(impl Kernel + ?Sized), dx: f64, dim: usize) -> Self {
+        let support = kernel.support();
+        // The kernel's weight over the plane at height z: 3D int_{|z|}^{s} W(r) 2 pi r dr
+        // (rings r^2 = z^2 + rho^2), 2D 2 int_0^{u} W(sqrt(z^2 + u^2)) du; midpoint rules.
+        let n_r = 1000;
+        let slab = |z: f64| -> f64 {
+            let z = z.abs();
+            if dim == 3 {
+                let dr = (support - z) / n_r as f64;
+                (0..n_r)
+                    .map(|k| {
+                        let r = z + (k as f64 + 0.5) * dr;
+                        kernel.w(r) * 2.0 * std::f64::consts::PI * r * dr
+                    })
+                    .sum()
+            } else {
+                let du = (support * support - z * z).max(0.0).sqrt() / n_r as f64;
+                (0..n_r)
+                    .map(|k| {
+                        let u = (k as f64 + 0.5) * du;
+                        2.0 * kernel.w((z * z + u * u).sqrt()) * du
+                    })
+                    .sum()
+            }
+        };
+        // chi(d) = 1/2 + int_0^d slab(z) dz (the slab profile integrates to 1).
+        let n = 1000;
+        let h = support / n as f64;
+        let mut table = Vec::with_capacity(n + 1);
+        table.push(0.5);
+        for m in 0..n {
+            let last = table[m];
+            table.push(last + slab((m as f64 + 0.5) * h) * h);
+        }
+        // A lattice's layers sit at half-integer depths below a face it fills (cell-centred),
+        // and their colours are the lattice's sums, not the continuum's (0.753 against 0.735
+        // at half a spacing in 3D, h = 1.5 dx): through those points the table is corrected
+        // by the difference, linear in between (0 on the face, where both are 1/2), so a
+        // plane face's layers read their depths exactly and a staircase's particles between.
+        let mut anchors = vec![(0.0, 0.0)];
+        let mut layer = 0.5 * dx;
+        while layer < support {
+            let k = (layer / h).round() as usize;
+            anchors.push((layer, lattice_colour(kernel, dx, dim, layer) - table[k]));
+            layer += dx;
+        }
+        for (m, chi) in table.iter_mut().enumerate() {
+            let d = m as f64 * h;
+            let k = anchors.partition_point(|a| a.0 <= d);
+            *chi += if k == anchors.len() {
+                anchors[k - 1].1
+            } else {
+                let (a, b) = (anchors[k - 1], anchors[k]);
+                a.1 + (b.1 - a.1) * (d - a.0) / (b.0 - a.0)
+            };
+        }
+        HalfSpaceColour { support, table }
+    }
+
+    /// The depth whose colour is `chi` (0 at or below 1/2, the support at or above the
+    /// table's end), linear between the table's points.
+    fn depth(&self, chi: f64) -> f64 {
+        let t = &self.table;
+        if chi <= t[0] {
+            return 0.0;
+        }
+        let n = t.len();
+        if chi >= t[n - 1] {
+            return self.support;
+        }
+        let k = t.partition_point(|&c| c < chi).clamp(1, n - 1);
+        let f = (chi - t[k - 1]) / (t[k] - t[k - 1]);
+        (k as f64 - 1.0 + f) * self.support / (n - 1) as f64
+    }
+}
+
 /// Fills `rate`, `cross` and `next = temp + dt rate` from `row(i) = (rate_i, cross_i)`, in
 /// parallel chunks of [`CHUNK`] particles; a case smaller than one chunk runs on the calling
 /// thread, so tiny cases (an FMU in a system model) pay no threading overhead.

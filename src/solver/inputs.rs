@@ -175,13 +175,13 @@ impl Solver {
     }
 
     /// Heat into phase `pi` through its Robin interface at the current temperatures [W]:
-    /// `G_ext (T_ext - T_surface)`, with the outer surface's weighted temperature.
+    /// the sum of `G_i (T_ext - T_i)` over its face (`G_i`: `Solver::robin_conductance`).
     pub fn external_heat_flow(&self, pi: usize) -> f64 {
         let p = &self.parts;
-        let (t_ext, g) = (self.robin_t[pi], self.robin_g[pi]);
+        let t_ext = self.robin_t[pi];
         (0..p.len())
             .filter(|&i| p.phase[i] as usize == pi)
-            .map(|i| g * self.robin_weight(p.id[i]) * (t_ext - p.temp[i]))
+            .map(|i| self.robin_conductance(i, pi) * (t_ext - p.temp[i]))
             .sum()
     }
 

@@ -198,8 +198,11 @@ pub struct Solver {
     robin_t: Vec<f64>,
     robin_g: Vec<f64>,
     external_energy: Vec<f64>,
-    /// Each particle's share of its phase's outer surface, by particle id (0 elsewhere).
+    /// Each particle's share of its phase's outer surface, by particle id (0 elsewhere): its
+    /// missing pairs' moment over the face's (see `physics::energy::FaceParticle`), and its
+    /// depth below the face [m].
     robin_weight: Vec<f64>,
+    robin_depth: Vec<f64>,
     /// Area of each Robin phase's outer surface [m^2; 2D: per metre] (0 for other phases).
     outer_area: Vec<f64>,
     /// Heat into each phase from the others in the last step [W] (scratch).
@@ -404,6 +407,7 @@ impl Solver {
             robin_g: Vec::new(),
             external_energy: Vec::new(),
             robin_weight: Vec::new(),
+            robin_depth: Vec::new(),
             outer_area: Vec::new(),
             energy_lag: 0.0,
             energy_pending: 0,
@@ -496,21 +500,36 @@ impl Solver {
         self.robin_t = phases.iter().map(|p| p.temp_0).collect();
         self.robin_g = vec![0.0; phases.len()];
         self.external_energy = vec![0.0; phases.len()];
-        self.robin_weight = if phases.iter().any(|p| p.robin) {
-            vec![0.0; self.parts.len()]
-        } else {
-            Vec::new()
+        let any_robin = phases.iter().any(|p| p.robin);
+        let per_id = || {
+            if any_robin {
+                vec![0.0; self.parts.len()]
+            } else {
+                Vec::new()
+            }
         };
+        (self.robin_weight, self.robin_depth) = (per_id(), per_id());
         self.outer_area = vec![0.0; phases.len()];
         for (pi, _) in phases.iter().enumerate().filter(|(_, p)| p.robin) {
-            let surface =
-                crate::monitors::outer_surface(&self.parts, &self.cells, &self.kernel, pi as u16);
-            let sum: f64 = surface.iter().map(|w| w.1).sum();
-            for (id, w) in surface {
-                self.robin_weight[id as usize] = w / sum;
+            let face = crate::physics::energy::free_face(
+                &self.parts,
+                &self.cells,
+                &self.kernel,
+                eta2,
+                self.scale,
+                sim.dx,
+                sim.dimension,
+                pi as u16,
+            );
+            // The face's area as its missing pairs carry it: sum M_i / k_i (a plane face's
+            // area on the lattice, to round-off), so that G_ext over it is the conductance
+            // per area the outside couples with.
+            let area: f64 = face.iter().map(|f| f.moment / f.heat_cond).sum();
+            for f in face {
+                self.robin_weight[f.id as usize] = f.moment / f.heat_cond / area;
+                self.robin_depth[f.id as usize] = f.depth;
             }
-            // The body holds the inner half of the colour gradient's band.
-            self.outer_area[pi] = 2.0 * sum;
+            self.outer_area[pi] = area;
         }
         self.temp_next = self.parts.temp.clone();
         let parts = &self.parts;
@@ -554,10 +573,27 @@ impl Solver {
         self.evaluate();
     }
 
-    /// Particle `id`'s share of its phase's outer surface (0 off it, and in cases without a
-    /// Robin interface, which keep no weights).
-    fn robin_weight(&self, id: u32) -> f64 {
-        self.robin_weight.get(id as usize).copied().unwrap_or(0.0)
+    /// The conductance [W/K] between particle `i` (of phase `pi`, with its Robin interface's
+    /// `G_ext`) and the outside, placing the face where the geometry is: the outside is seen
+    /// through the pairs the particle misses beyond its face, at temperatures continued
+    /// linearly from its own through the face, where `-k dT/dn = h (T_s - T_ext)`
+    /// (`h = G_ext / A`). A pair reaching `s` beyond the face at depth `d` carries
+    /// `a (d + s) h / (k + h d)` per kelvin of `T_ext - T_i`; summed, `G_ext u_i / (1 + h d_i
+    /// / k_i)` with `u_i` the particle's share of the missing moment. Small `h`: the
+    /// conductance spreads by the moment (sum `G_ext`); large: the face is held at `T_ext`
+    /// where it is, not at its first particle layer. Zero off the face, and in cases
+    /// without a Robin interface (which keep no weights).
+    fn robin_conductance(&self, i: usize, pi: usize) -> f64 {
+        let id = self.parts.id[i] as usize;
+        let Some(&u) = self.robin_weight.get(id) else {
+            return 0.0;
+        };
+        let g = self.robin_g[pi];
+        if u == 0.0 || g == 0.0 {
+            return 0.0;
+        }
+        let h = g / self.outer_area[pi];
+        g * u / (1.0 + h * self.robin_depth[id] / self.parts.heat_cond[i])
     }
 
     /// Time spent per pass since the solver was made or [`Self::reset_profile`].
@@ -649,6 +685,7 @@ impl Solver {
             + vec3s(&self.shift)
             + self.parts.buffer.capacity() * 2
             + f64s(&self.robin_weight)
+            + f64s(&self.robin_depth)
             + self.maps.iter().map(SurfaceMap::bytes).sum::<usize>()
             + self.meshes_bytes()
     }

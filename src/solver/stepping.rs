@@ -101,9 +101,9 @@ impl Solver {
     }
 
     /// The Robin interfaces over a step of `dt`, on the temperatures the conduction step
-    /// produced: each outer-surface particle exchanges `G w_i (T_ext - T_i)` with the
-    /// outside, point-implicitly (`T_i = (T_i* + dt a T_ext) / (1 + dt a)`, `a = G w_i / m_i
-    /// cp_i`), so any conductance is stable and a large one holds the surface at `T_ext`. The
+    /// produced: each outer-surface particle exchanges `G_i (T_ext - T_i)` with the outside
+    /// (`G_i`: [`Self::robin_conductance`]), point-implicitly (`T_i = (T_i* + dt a T_ext) /
+    /// (1 + dt a)`, `a = G_i / m_i cp_i`), so any conductance is stable and a large one holds the surface at `T_ext`. The
     /// energy taken in is what the temperatures gained, so the budget closes to round-off.
     pub(super) fn robin_exchange(&mut self, dt: f64) {
         if self.robin_g.iter().all(|&g| g == 0.0) {
@@ -111,15 +111,14 @@ impl Solver {
         }
         let p = &self.parts;
         for i in 0..p.len() {
-            let w = self.robin_weight(p.id[i]);
             let ph = p.phase[i] as usize;
-            let g = self.robin_g[ph];
-            if w == 0.0 || g == 0.0 {
+            let g = self.robin_conductance(i, ph);
+            if g == 0.0 {
                 continue;
             }
             let c = p.capacity(i);
             // The rate on the accelerated capacity c / S; the energy on the physical one.
-            let a = g * w / c * self.speedup[ph];
+            let a = g / c * self.speedup[ph];
             let t_star = self.temp_next[i];
             let t = (t_star + dt * a * self.robin_t[ph]) / (1.0 + dt * a);
             self.temp_next[i] = t;

@@ -5,6 +5,7 @@ use std::path::Path;
 
 pub mod fmi;
 pub mod meshes;
+pub mod walls;
 
 use sph_thermal::{Case, Solver};
 
