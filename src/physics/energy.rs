@@ -112,6 +112,7 @@ pub struct FaceParticle {
 }
 
 /// The particles of `phase` near its free face, as [`FaceParticle`]s.
+#[allow(clippy::too_many_arguments)]
 pub fn free_face(
     parts: &Particles,
     cells: &CellList,
