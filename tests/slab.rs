@@ -31,7 +31,8 @@ fn slab_matches_fourier_series_and_converges() {
         );
         results.push(e);
     }
-    // Default resolution (nx = 50): below 1 % of |T1 - T2| at every time (the bar).
+    // Default resolution (nx = 50): below 1 % of |T1 - T2| at every time (the bar;
+    // with the held surface where the geometry is, 0.05 % at most).
     for e in &results[1] {
         assert!(*e < 0.01, "nx = 50: {e}");
     }
@@ -42,7 +43,9 @@ fn slab_matches_fourier_series_and_converges() {
         let o2 = order(results[1][t], results[2][t], 2.0);
         println!("time {t}: observed order {o1:.2} (25 -> 50), {o2:.2} (50 -> 100)");
         assert!(results[1][t] < results[0][t] && results[2][t] < results[1][t]);
-        assert!(o2 > 0.8, "order {o2} at time {t}");
+        // Second order since the held wall's surface sits at the geometry's (1.56-1.92
+        // measured; 0.94-0.99 when it sat at the first wall layer).
+        assert!(o1 > 1.4 && o2 > 1.4, "order {o1}, {o2} at time {t}");
     }
 }
 

@@ -523,11 +523,10 @@ fn a_sphere_cools_alike_from_its_stl_and_from_the_built_in_shape() {
             alpha * t / (r * r),
             100.0 * (e - exact)
         );
-        // R = 10 dx: the fixed-temperature skin acts as a surface at its first layer, half a
-        // spacing beyond R, and the initial jump is smoothed over a kernel support (the error
-        // is first order: +7.9 % here, +3.9 % at R = 20 dx), so the bar is loose; the
-        // comparison that matters is the next one.
-        assert!(e > exact && e - exact < 0.1, "{e} {exact}");
+        // R = 10 dx: the held skin's surface sits at R (the pairs with it continue the core's
+        // temperature linearly to the surface: -0.77 %; when the skin acted at its first layer,
+        // half a spacing beyond R, it was +7.9 %, and +3.9 % at R = 20 dx).
+        assert!((e - exact).abs() < 0.01, "{e} {exact}");
         excess.push(e);
     }
     let diff = (excess[0] - excess[1]).abs();

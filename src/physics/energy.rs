@@ -93,6 +93,84 @@ fn lattice_sum(
     m
 }
 
+/// Per particle, for an evolving particle next to held ones: the direction into its body away
+/// from them (unit) and its depth below the held surface [m]; `None` elsewhere.
+type HeldFaces = Vec<Option<([f64; 3], f64)>>;
+
+#[allow(clippy::too_many_arguments)]
+/// [`HeldFaces`]: the moment of the non-held neighbours (each pair in the particle's own
+/// material, as [`free_face`] does) points away from the held particles, and the colour of the
+/// non-held particles gives the depth by the half-space profile.
+fn held_faces_of(
+    parts: &Particles,
+    cells: &CellList,
+    kernel: &(impl Kernel + ?Sized),
+    eta2: f64,
+    scale: f64,
+    dx: f64,
+    dim: usize,
+) -> HeldFaces {
+    let profile = HalfSpaceColour::new(kernel, dx, dim);
+    (0..parts.len())
+        .into_par_iter()
+        .map(|i| {
+            if !parts.evolve[i] {
+                return None;
+            }
+            let (vi, ki) = (parts.volume(i), parts.heat_cond[i]);
+            let (mut m, mut chi, mut held, mut size) = ([0.0; 3], vi * kernel.w(0.0), false, 0.0);
+            cells.for_each_neighbour(parts, i, |j, r, r2| {
+                if r2 == 0.0 {
+                    return;
+                }
+                if !parts.evolve[j] {
+                    held = true;
+                    return;
+                }
+                let a = 2.0 * vi * parts.volume(j) * ki * (-pair_factor(kernel, r2, eta2)) * scale;
+                for k in 0..3 {
+                    m[k] -= a * r[k];
+                }
+                size += a * r2.sqrt();
+                chi += parts.volume(j) * kernel.w(r2.sqrt());
+            });
+            let norm = (m[0] * m[0] + m[1] * m[1] + m[2] * m[2]).sqrt();
+            (held && norm > 1e-6 * size)
+                .then(|| ([m[0] / norm, m[1] / norm, m[2] / norm], profile.depth(chi)))
+        })
+        .collect()
+}
+
+/// For the pair of `i` and `j` when one (`e`) evolves next to held particles and the other is
+/// held: `e` and the factor on its own material's pair coefficient. The held particle's
+/// temperature stands at the held surface, not at its own position: the temperature is
+/// continued linearly from `e` (depth `d` below the surface) through the surface, so over the
+/// pair's span `(x_e - x_h) . n = d + s` it differs from `T_e` by `(T_w - T_e)(d + s) / d`, a
+/// factor `(d + s) / d` (at least 1, at most 8; a full-support continuation of `e`'s
+/// material, which replaces the harmonic mean with the wall's conductivity). The same for
+/// both rows, so the pair stays symmetric.
+#[inline]
+fn held_face_factor(
+    parts: &Particles,
+    faces: &HeldFaces,
+    i: usize,
+    j: usize,
+    r: [f64; 3],
+) -> Option<(usize, f64)> {
+    let (e, sign) = match (faces[i], faces[j]) {
+        (Some(_), _) if !parts.evolve[j] => (i, 1.0),
+        (_, Some(_)) if !parts.evolve[i] => (j, -1.0),
+        _ => return None,
+    };
+    let (n, d) = faces[e]?;
+    if d <= 0.0 {
+        return None;
+    }
+    // r = x_i - x_j: x_e - x_h is r for e = i, -r for e = j.
+    let span = sign * (r[0] * n[0] + r[1] * n[1] + r[2] * n[2]);
+    Some((e, (span / d).clamp(1.0, 8.0)))
+}
+
 /// A particle near a phase's free face (no particle of any phase beyond it: the outside a
 /// Robin interface couples to), with what its missing neighbours would have carried.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -314,14 +392,20 @@ pub fn pair_coefficient(parts: &Particles, i: usize, j: usize, factor: f64, scal
 
 impl Conduction {
     /// Builds the pair list of every particle from the cell list (particles sorted by it).
+    ///
+    /// With `held_faces = Some((dx, dimension))`, the pairs between an evolving particle and a held one
+    /// place the held surface where the geometry is: see [`held_face_factor`].
     pub fn build(
         parts: &Particles,
         cells: &CellList,
         kernel: &(impl Kernel + ?Sized),
         eta2: f64,
         scale: f64,
+        held_faces: Option<(f64, usize)>,
     ) -> Self {
         let n = parts.len();
+        let faces =
+            held_faces.map(|(dx, dim)| held_faces_of(parts, cells, kernel, eta2, scale, dx, dim));
         // Pass 1: row lengths, to size the CSR arrays exactly.
         let counts: Vec<usize> = (0..n)
             .into_par_iter()
@@ -359,8 +443,24 @@ impl Conduction {
             .for_each(|(i, ((nb, cf), sp))| {
                 let mut same = 0;
                 let mut other = nb.len();
-                cells.for_each_neighbour(parts, i, |j, _, r2| {
-                    let a = pair_coefficient(parts, i, j, pair_factor(kernel, r2, eta2), scale);
+                cells.for_each_neighbour(parts, i, |j, r, r2| {
+                    let factor = pair_factor(kernel, r2, eta2);
+                    let a = match faces
+                        .as_ref()
+                        .and_then(|f| held_face_factor(parts, f, i, j, r))
+                    {
+                        // The held side is the evolving one's material continued to the
+                        // surface (no wall material in series: the wall is held).
+                        Some((e, f)) => {
+                            2.0 * parts.volume(i)
+                                * parts.volume(j)
+                                * parts.heat_cond[e]
+                                * (-factor)
+                                * scale
+                                * f
+                        }
+                        None => pair_coefficient(parts, i, j, factor, scale),
+                    };
                     if parts.phase[j] == parts.phase[i] {
                         nb[same] = j as u32;
                         cf[same] = a;
@@ -1002,7 +1102,7 @@ mod tests {
             let mut cells = CellList::new(&case.domain, 2, k.support());
             cells.track_motion(keep);
             cells.sort(&mut parts);
-            let stored = Conduction::build(&parts, &cells, &k, eta2, 1.1);
+            let stored = Conduction::build(&parts, &cells, &k, eta2, 1.1, None);
             let moving = MovingConduction {
                 parts: &parts,
                 cells: &cells,

@@ -480,7 +480,14 @@ impl Solver {
         };
         // Moving particles' pairs come from the neighbour search as each sweep goes.
         self.conduction = if sim.energy_transport && !self.is_moving() {
-            Conduction::build(&self.parts, &self.cells, &self.kernel, eta2, self.scale)
+            Conduction::build(
+                &self.parts,
+                &self.cells,
+                &self.kernel,
+                eta2,
+                self.scale,
+                Some((sim.dx, sim.dimension)),
+            )
         } else {
             Conduction::default()
         };

@@ -305,6 +305,7 @@ impl Solver {
                 &self.kernel,
                 sim.eta2(),
                 self.scale,
+                None,
             ))
         } else {
             std::borrow::Cow::Borrowed(&self.conduction)
