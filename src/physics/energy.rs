@@ -404,8 +404,11 @@ impl Conduction {
         held_faces: Option<(f64, usize)>,
     ) -> Self {
         let n = parts.len();
-        let faces =
-            held_faces.map(|(dx, dim)| held_faces_of(parts, cells, kernel, eta2, scale, dx, dim));
+        // Only where some particles are held and some evolve (a set-up pass otherwise saved).
+        let mixed = parts.evolve.iter().any(|&e| e) && parts.evolve.iter().any(|&e| !e);
+        let faces = held_faces
+            .filter(|_| mixed)
+            .map(|(dx, dim)| held_faces_of(parts, cells, kernel, eta2, scale, dx, dim));
         // Pass 1: row lengths, to size the CSR arrays exactly.
         let counts: Vec<usize> = (0..n)
             .into_par_iter()
