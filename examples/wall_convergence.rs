@@ -23,6 +23,13 @@ use walls::{held_sphere_case, order, robin_cylinder, robin_slab};
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
+    if let Some(bad) = args
+        .iter()
+        .find(|a| !["robin", "sphere", "cylinder"].contains(&a.as_str()))
+    {
+        eprintln!("wall_convergence: unknown case {bad:?} (expected robin, sphere or cylinder)");
+        std::process::exit(2);
+    }
     let all = args.is_empty();
     let want = |name: &str| all || args.iter().any(|a| a == name);
     let res = [10usize, 20, 40];

@@ -107,41 +107,17 @@ impl WallSurface {
     }
 }
 
-/// The outer surface of a wall phase: where the body has no particles of any phase beyond it
-/// (a free face, toward the outside a Robin interface couples to). With the colour of all
-/// particles `chi = sum_j V_j W(x - x_j)`, `|grad chi|` integrates across a free face to 1
-/// over a band of one support on either side; the body holds the inner half, so
-/// `sum V_i |grad chi|_i` over its particles is half the outer area, and the terms vanish
-/// inside the body and along faces that touch another phase (the colour is full there).
-/// Returns (particle id, `V_i |grad chi|_i`) for the particles of `phase` on it.
-pub fn outer_surface(
-    parts: &Particles,
-    cells: &CellList,
-    kernel: &(impl Kernel + ?Sized),
-    phase: u16,
-) -> Vec<(u32, f64)> {
-    colour_surface(parts, cells, kernel, phase, |_| true)
-}
-
-/// The whole boundary of a phase, free and wetted faces alike: [`outer_surface`] with the
-/// colour of the phase's own particles. Its weights sum to half the boundary's area.
+/// The whole boundary of a phase, free and wetted faces alike. With the colour of the
+/// phase's own particles `chi = sum_j V_j W(x - x_j)`, `|grad chi|` integrates across a face to
+/// 1 over a band of one support on either side; the body holds the inner half, so
+/// `sum V_i |grad chi|_i` over its particles is half the boundary's area, and the terms vanish
+/// inside the body. Returns (particle id, `V_i |grad chi|_i`) for the particles of `phase` on
+/// it.
 pub fn phase_boundary(
     parts: &Particles,
     cells: &CellList,
     kernel: &(impl Kernel + ?Sized),
     phase: u16,
-) -> Vec<(u32, f64)> {
-    colour_surface(parts, cells, kernel, phase, |j| parts.phase[j] == phase)
-}
-
-/// `(particle id, V_i |grad chi|_i)` over the particles of `phase` where the colour of the
-/// particles `coloured` selects has a gradient.
-fn colour_surface(
-    parts: &Particles,
-    cells: &CellList,
-    kernel: &(impl Kernel + ?Sized),
-    phase: u16,
-    coloured: impl Fn(usize) -> bool + Sync,
 ) -> Vec<(u32, f64)> {
     let raw: Vec<(u32, f64, f64)> = (0..parts.len())
         .into_par_iter()
@@ -149,7 +125,7 @@ fn colour_surface(
         .map(|i| {
             let mut g = [0.0; 3];
             cells.for_each_neighbour(parts, i, |j, d, r2| {
-                if !coloured(j) {
+                if parts.phase[j] != phase {
                     return;
                 }
                 let s = parts.volume(j) * kernel.dw_dr_over_r(r2.sqrt());
@@ -161,8 +137,7 @@ fn colour_surface(
             (parts.id[i], parts.volume(i) * g, g)
         })
         .collect();
-    // Inside the body and along wetted faces the gradient cancels to round-off; at a free
-    // face it is of order 1 / support.
+    // Inside the body the gradient cancels to round-off; at a face it is of order 1 / support.
     let floor = 1e-6 / kernel.support();
     raw.into_iter()
         .filter(|w| w.2 > floor)

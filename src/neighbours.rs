@@ -74,6 +74,8 @@ pub struct CellList {
     mixed: Vec<bool>,
     /// Cell of each particle at the last sort: the search starts from it.
     cell_of_particle: Vec<u64>,
+    /// Scratch of `find_mixed`, kept so a re-sort allocates nothing.
+    next_other: Vec<u32>,
 }
 
 /// The distinct neighbour cell coordinates of cell coordinate `c` along one axis of `n`
@@ -188,6 +190,7 @@ impl CellList {
             sorts: 0,
             mixed: Vec::new(),
             cell_of_particle: Vec::new(),
+            next_other: Vec::new(),
         }
     }
 
@@ -388,7 +391,9 @@ impl CellList {
         // reach. (A full search of every particle at every re-sort was a fifth of the
         // oil-jet drive cycle's time: its jets re-sort every step or two.)
         let phase = &parts.phase;
-        let mut next_other = vec![n as u32; n];
+        let mut next_other = std::mem::take(&mut self.next_other);
+        next_other.clear();
+        next_other.resize(n, n as u32);
         for k in (0..n.saturating_sub(1)).rev() {
             next_other[k] = if phase[k + 1] != phase[k] {
                 (k + 1) as u32
@@ -419,6 +424,7 @@ impl CellList {
             });
         });
         self.mixed = mixed;
+        self.next_other = next_other;
     }
 
     /// Whether particle `i` may have neighbours of another phase: false only when the last
@@ -633,6 +639,7 @@ impl CellList {
             + self.cell_of_particle.capacity() * 8
             + self.reference.capacity() * 24
             + self.mixed.capacity()
+            + self.next_other.capacity() * 4
     }
 }
 

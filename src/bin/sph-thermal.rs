@@ -208,6 +208,12 @@ fn main() -> ExitCode {
 type Result<T> = std::result::Result<T, Box<dyn std::error::Error + Send + Sync>>;
 
 fn check(path: &Path, iterations: usize, probe: Option<f64>) -> Result<()> {
+    if let Some(span) = probe.filter(|s| !(s.is_finite() && *s > 0.0)) {
+        return Err(format!(
+            "--probe {span}: expected a positive, finite span of the flow's own time [s]"
+        )
+        .into());
+    }
     let case = Case::load(path)?;
     let estimate = sph_thermal::geometry::check_budget(&case)?;
     let solver = Solver::new(case)?;

@@ -93,14 +93,72 @@ fn lattice_sum(
     m
 }
 
+/// What particle `i`'s counted neighbours (`counted(j)`) say of a face beyond it, each pair
+/// taken as if `j` were of `i`'s material (the ghosts beyond a face are the body continued):
+/// the pairs' first moment `sum_j a_ij (x_j - x_i)` (the neighbourhood's geometry only: it
+/// cancels in a full neighbourhood, whatever materials fill it), its scale `sum_j a_ij |r_ij|`,
+/// the colour of the counted particles with `i` itself, and whether a neighbour was left out.
+struct FaceSums {
+    moment: [f64; 3],
+    scale: f64,
+    colour: f64,
+    left_out: bool,
+}
+
+impl FaceSums {
+    fn of(
+        parts: &Particles,
+        cells: &CellList,
+        kernel: &(impl Kernel + ?Sized),
+        eta2: f64,
+        scale: f64,
+        i: usize,
+        counted: impl Fn(usize) -> bool,
+    ) -> Self {
+        let (vi, ki) = (parts.volume(i), parts.heat_cond[i]);
+        let mut s = FaceSums {
+            moment: [0.0; 3],
+            scale: 0.0,
+            colour: vi * kernel.w(0.0),
+            left_out: false,
+        };
+        cells.for_each_neighbour(parts, i, |j, r, r2| {
+            if r2 == 0.0 {
+                return;
+            }
+            if !counted(j) {
+                s.left_out = true;
+                return;
+            }
+            let a = 2.0 * vi * parts.volume(j) * ki * (-pair_factor(kernel, r2, eta2)) * scale;
+            for (m, r) in s.moment.iter_mut().zip(r) {
+                *m -= a * r;
+            }
+            s.scale += a * r2.sqrt();
+            s.colour += parts.volume(j) * kernel.w(r2.sqrt());
+        });
+        s
+    }
+
+    fn moment_norm(&self) -> f64 {
+        let m = self.moment;
+        (m[0] * m[0] + m[1] * m[1] + m[2] * m[2]).sqrt()
+    }
+
+    /// Whether the moment stands above round-off (it cancels to round-off inside a body and
+    /// along faces that touch other particles).
+    fn meets_face(&self) -> bool {
+        self.moment_norm() > 1e-6 * self.scale
+    }
+}
+
 /// Per particle, for an evolving particle next to held ones: the direction into its body away
 /// from them (unit) and its depth below the held surface [m]; `None` elsewhere.
 type HeldFaces = Vec<Option<([f64; 3], f64)>>;
 
+/// [`HeldFaces`]: the [`FaceSums`] moment of the non-held neighbours points away from the
+/// held particles, and their colour gives the depth by the half-space profile.
 #[allow(clippy::too_many_arguments)]
-/// [`HeldFaces`]: the moment of the non-held neighbours (each pair in the particle's own
-/// material, as [`free_face`] does) points away from the held particles, and the colour of the
-/// non-held particles gives the depth by the half-space profile.
 fn held_faces_of(
     parts: &Particles,
     cells: &CellList,
@@ -117,26 +175,15 @@ fn held_faces_of(
             if !parts.evolve[i] {
                 return None;
             }
-            let (vi, ki) = (parts.volume(i), parts.heat_cond[i]);
-            let (mut m, mut chi, mut held, mut size) = ([0.0; 3], vi * kernel.w(0.0), false, 0.0);
-            cells.for_each_neighbour(parts, i, |j, r, r2| {
-                if r2 == 0.0 {
-                    return;
-                }
-                if !parts.evolve[j] {
-                    held = true;
-                    return;
-                }
-                let a = 2.0 * vi * parts.volume(j) * ki * (-pair_factor(kernel, r2, eta2)) * scale;
-                for k in 0..3 {
-                    m[k] -= a * r[k];
-                }
-                size += a * r2.sqrt();
-                chi += parts.volume(j) * kernel.w(r2.sqrt());
-            });
-            let norm = (m[0] * m[0] + m[1] * m[1] + m[2] * m[2]).sqrt();
-            (held && norm > 1e-6 * size)
-                .then(|| ([m[0] / norm, m[1] / norm, m[2] / norm], profile.depth(chi)))
+            let f = FaceSums::of(parts, cells, kernel, eta2, scale, i, |j| parts.evolve[j]);
+            let norm = f.moment_norm();
+            (f.left_out && f.meets_face()).then(|| {
+                let m = f.moment;
+                (
+                    [m[0] / norm, m[1] / norm, m[2] / norm],
+                    profile.depth(f.colour),
+                )
+            })
         })
         .collect()
 }
@@ -183,7 +230,8 @@ pub struct FaceParticle {
     /// plane face it sums to `k A` (the lattice correction makes a full lattice's flux exact).
     pub moment: f64,
     /// Distance from the face [m], from the particle's colour (all particles, itself
-    /// included) by the continuum half-space profile of the kernel.
+    /// included) by the kernel's half-space profile, anchored to the lattice's sums at the
+    /// layers' half-integer depths.
     pub depth: f64,
     /// The particle's conductivity [W/m/K].
     pub heat_cond: f64,
@@ -206,31 +254,11 @@ pub fn free_face(
         .into_par_iter()
         .filter(|&i| parts.phase[i] == phase)
         .filter_map(|i| {
-            let mut m = [0.0; 3];
-            let mut scale_sum = 0.0;
-            let (vi, ki) = (parts.volume(i), parts.heat_cond[i]);
-            let mut chi = vi * kernel.w(0.0);
-            cells.for_each_neighbour(parts, i, |j, r, r2| {
-                if r2 == 0.0 {
-                    return;
-                }
-                // The pair as if `j` were of `i`'s material (the ghosts beyond the face are
-                // the body continued): the moment is then the neighbourhood's geometry only,
-                // and cancels along faces that touch another material too.
-                let a = 2.0 * vi * parts.volume(j) * ki * (-pair_factor(kernel, r2, eta2)) * scale;
-                for k in 0..3 {
-                    m[k] -= a * r[k];
-                }
-                scale_sum += a * r2.sqrt();
-                chi += parts.volume(j) * kernel.w(r2.sqrt());
-            });
-            let moment = (m[0] * m[0] + m[1] * m[1] + m[2] * m[2]).sqrt();
-            // Inside the body and along faces that touch other particles the moment cancels
-            // to round-off.
-            (moment > 1e-6 * scale_sum).then(|| FaceParticle {
+            let f = FaceSums::of(parts, cells, kernel, eta2, scale, i, |_| true);
+            f.meets_face().then(|| FaceParticle {
                 id: parts.id[i],
-                moment,
-                depth: profile.depth(chi),
+                moment: f.moment_norm(),
+                depth: profile.depth(f.colour),
                 heat_cond: parts.heat_cond[i],
             })
         })

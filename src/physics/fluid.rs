@@ -416,35 +416,28 @@ fn wall_term<K: Kernel + ?Sized>(
     ]
 }
 
-/// [`WallSums`] of wall particle `i` over the fluid among the runs of its candidates,
-/// [`LANES`] at a time; compiled per instruction set like `continuity_of`, with the same bits
-/// from every version.
+/// `sum term(d, live, a, b, v)` over the gathered particles among the runs of particle `i`'s
+/// candidates (`d = p - x_j`, the two scalars and velocity the gather holds, `live` false for
+/// the lanes past a run's end), [`LANES`] at a time, each lane summed on its own and the lanes
+/// added in a fixed order; compiled per instruction set like `continuity_of`, with the same
+/// bits from every version. The wall states and the wall guard both sum this way.
 #[multiversion::multiversion(targets("x86_64+avx512f", "x86_64+avx2"))]
-fn wall_sums_of<K: Kernel + ?Sized>(
+fn gathered_sums_of<const N: usize, T>(
     cells: &CellList,
-    kernel: &K,
     f: &Gathered,
     i: usize,
     p: [f64; 3],
-    r2max: f64,
-) -> WallSums {
+    term: &T,
+) -> [f64; N]
+where
+    T: Fn([f64; 3], bool, f64, f64, [f64; 3]) -> [f64; N],
+{
     let n = f.x.len();
-    let (x, y, z, pr, rho) = (&f.x[..n], &f.y[..n], &f.z[..n], &f.a[..n], &f.b[..n]);
+    let (x, y, z, sa, sb) = (&f.x[..n], &f.y[..n], &f.z[..n], &f.a[..n], &f.b[..n]);
     let (vx, vy, vz) = (&f.vx[..n], &f.vy[..n], &f.vz[..n]);
-    let mut acc = [[0.0f64; LANES]; 11];
+    let mut acc = [[0.0f64; LANES]; N];
     for (range, sh) in cells.runs(i) {
         let q = [p[0] - sh[0], p[1] - sh[1], p[2] - sh[2]];
-        let term = |j: usize| {
-            wall_term(
-                kernel,
-                [q[0] - x[j], q[1] - y[j], q[2] - z[j]],
-                r2max,
-                true,
-                pr[j],
-                rho[j],
-                [vx[j], vy[j], vz[j]],
-            )
-        };
         over_run(
             &mut acc,
             f.of(range),
@@ -452,16 +445,14 @@ fn wall_sums_of<K: Kernel + ?Sized>(
             |acc, j, live| {
                 let lanes = |s: &[f64]| -> [f64; LANES] { s[j..j + LANES].try_into().unwrap() };
                 let (xj, yj, zj) = (lanes(x), lanes(y), lanes(z));
-                let (pj, rj) = (lanes(pr), lanes(rho));
+                let (aj, bj) = (lanes(sa), lanes(sb));
                 let (vxj, vyj, vzj) = (lanes(vx), lanes(vy), lanes(vz));
                 for l in 0..LANES {
-                    let t = wall_term(
-                        kernel,
+                    let t = term(
                         [q[0] - xj[l], q[1] - yj[l], q[2] - zj[l]],
-                        r2max,
                         l < live,
-                        pj[l],
-                        rj[l],
+                        aj[l],
+                        bj[l],
                         [vxj[l], vyj[l], vzj[l]],
                     );
                     for (a, t) in acc.iter_mut().zip(t) {
@@ -470,13 +461,20 @@ fn wall_sums_of<K: Kernel + ?Sized>(
                 }
             },
             |acc, l, j| {
-                for (a, t) in acc.iter_mut().zip(term(j)) {
+                let t = term(
+                    [q[0] - x[j], q[1] - y[j], q[2] - z[j]],
+                    true,
+                    sa[j],
+                    sb[j],
+                    [vx[j], vy[j], vz[j]],
+                );
+                for (a, t) in acc.iter_mut().zip(t) {
                     a[l] += t;
                 }
             },
         );
     }
-    WallSums::from_array(acc.map(|a| lane_sum(&a)))
+    acc.map(|a| lane_sum(&a))
 }
 
 /// One wall candidate's terms of the wall guard's sums: `V W`, `V grad_i W` and `V W v`;
@@ -509,63 +507,6 @@ fn guard_term<K: Kernel + ?Sized>(
         w * v[1],
         w * v[2],
     ]
-}
-
-/// The wall guard's sums of fluid particle `i` over the walls among the runs of its
-/// candidates, [`LANES`] at a time (as `wall_sums_of`).
-#[multiversion::multiversion(targets("x86_64+avx512f", "x86_64+avx2"))]
-fn guard_sums_of<K: Kernel + ?Sized>(
-    cells: &CellList,
-    kernel: &K,
-    f: &Gathered,
-    i: usize,
-    p: [f64; 3],
-    r2max: f64,
-) -> [f64; 7] {
-    let n = f.x.len();
-    let (x, y, z, vol) = (&f.x[..n], &f.y[..n], &f.z[..n], &f.a[..n]);
-    let (vx, vy, vz) = (&f.vx[..n], &f.vy[..n], &f.vz[..n]);
-    let mut acc = [[0.0f64; LANES]; 7];
-    for (range, sh) in cells.runs(i) {
-        let q = [p[0] - sh[0], p[1] - sh[1], p[2] - sh[2]];
-        over_run(
-            &mut acc,
-            f.of(range),
-            n,
-            |acc, j, live| {
-                let lanes = |s: &[f64]| -> [f64; LANES] { s[j..j + LANES].try_into().unwrap() };
-                let (xj, yj, zj, vj) = (lanes(x), lanes(y), lanes(z), lanes(vol));
-                let (vxj, vyj, vzj) = (lanes(vx), lanes(vy), lanes(vz));
-                for l in 0..LANES {
-                    let t = guard_term(
-                        kernel,
-                        [q[0] - xj[l], q[1] - yj[l], q[2] - zj[l]],
-                        r2max,
-                        l < live,
-                        vj[l],
-                        [vxj[l], vyj[l], vzj[l]],
-                    );
-                    for (a, t) in acc.iter_mut().zip(t) {
-                        a[l] += t;
-                    }
-                }
-            },
-            |acc, l, j| {
-                let t = guard_term(
-                    kernel,
-                    [q[0] - x[j], q[1] - y[j], q[2] - z[j]],
-                    r2max,
-                    true,
-                    vol[j],
-                    [vx[j], vy[j], vz[j]],
-                );
-                for (a, t) in acc.iter_mut().zip(t) {
-                    a[l] += t;
-                }
-            },
-        );
-    }
-    acc.map(|a| lane_sum(&a))
 }
 
 /// What the run-based force pass reads of every candidate.
@@ -964,7 +905,14 @@ impl Fluid {
                 let s = if !cells.meets_other_phases(i) {
                     WallSums::default()
                 } else if runs {
-                    wall_sums_of(cells, kernel, fields, i, parts.position(i), r2max)
+                    let term = |d, live, p, rho, v| wall_term(kernel, d, r2max, live, p, rho, v);
+                    WallSums::from_array(gathered_sums_of(
+                        cells,
+                        fields,
+                        i,
+                        parts.position(i),
+                        &term,
+                    ))
                 } else {
                     let mut s = [0.0; 11];
                     cells.for_each_neighbour(parts, i, |j, r, _| {
@@ -1081,7 +1029,8 @@ impl Fluid {
                     return None;
                 }
                 let s = if runs {
-                    guard_sums_of(cells, kernel, walls, i, p.position(i), r2max)
+                    let term = |d, live, vol, _, v| guard_term(kernel, d, r2max, live, vol, v);
+                    gathered_sums_of(cells, walls, i, p.position(i), &term)
                 } else {
                     let mut s = [0.0; 7];
                     cells.for_each_neighbour(p, i, |j, r, _| {

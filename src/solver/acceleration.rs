@@ -558,6 +558,17 @@ pub struct SolidScale {
     pub probed: bool,
 }
 
+/// The largest S with `tau_s / S >= QUASI_STEADY_MARGIN tau_f` over the walls with a finite
+/// `tau_s` (at least 1).
+fn quasi_steady_limit(solids: &[SolidScale], flow: f64) -> f64 {
+    let tau_min = solids
+        .iter()
+        .map(|s| s.tau)
+        .filter(|t| t.is_finite())
+        .fold(f64::INFINITY, f64::min);
+    (tau_min / (QUASI_STEADY_MARGIN * flow)).max(1.0)
+}
+
 /// The time scales that bound the thermal acceleration (physics.md §7): quasi-steady flow
 /// needs `τ_s / S >= 10 τ_f` for every evolving wall.
 #[derive(Debug, Clone, PartialEq)]
@@ -698,16 +709,12 @@ impl Solver {
                 probed: false,
             });
         }
-        let tau_min = solids
-            .iter()
-            .map(|s| s.tau)
-            .filter(|t| t.is_finite())
-            .fold(f64::INFINITY, f64::min);
+        let max_acceleration = quasi_steady_limit(&solids, flow);
         Some(TimeScales {
             flow,
             basis,
             solids,
-            max_acceleration: (tau_min / (QUASI_STEADY_MARGIN * flow)).max(1.0),
+            max_acceleration,
         })
     }
 
@@ -778,13 +785,7 @@ impl Solver {
                 w.probed = true;
             }
         }
-        let tau_min = ts
-            .solids
-            .iter()
-            .map(|s| s.tau)
-            .filter(|t| t.is_finite())
-            .fold(f64::INFINITY, f64::min);
-        ts.max_acceleration = (tau_min / (QUASI_STEADY_MARGIN * ts.flow)).max(1.0);
+        ts.max_acceleration = quasi_steady_limit(&ts.solids, ts.flow);
         Ok(ts)
     }
 
