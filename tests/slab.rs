@@ -96,3 +96,19 @@ fn steady_slab_heat_flow_is_fouriers_law() {
         assert!(hot.t_ref < hot.t_surface && hot.htc > 0.0);
     }
 }
+
+#[test]
+fn a_sphere_inside_a_held_skin_cools_as_the_series_says() {
+    // A curved held surface on a staircase: the depth below it is read from the colour
+    // corrected for the face's curvature (the divergence of the face normals). Before the
+    // held-face pairs (session 13) the mean was 7.9 % / 3.9 % off at R = 10 / 20 spacings;
+    // with flat-face depths 0.77 % / 0.36 %; now 0.30 % / 0.085 %.
+    let (m10, c10, _) = common::walls::held_sphere_case(10);
+    let (m20, c20, _) = common::walls::held_sphere_case(20);
+    println!(
+        "held sphere: mean {m10:.3} / {m20:.3} %, centre {c10:.3} / {c20:.3} % at R = 10 / 20 dx"
+    );
+    assert!(m10 < 0.5 && m20 < 0.5, "mean {m10} {m20}");
+    assert!(c20 < 0.2, "centre {c20}");
+    assert!(m10 / m20 > 2.5, "mean {m10} -> {m20}");
+}

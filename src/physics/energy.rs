@@ -157,7 +157,8 @@ impl FaceSums {
 type HeldFaces = Vec<Option<([f64; 3], f64)>>;
 
 /// [`HeldFaces`]: the [`FaceSums`] moment of the non-held neighbours points away from the
-/// held particles, and their colour gives the depth by the half-space profile.
+/// held particles, and their colour gives the depth by the half-space profile, corrected for
+/// the face's curvature (see [`face_curvatures`]).
 #[allow(clippy::too_many_arguments)]
 fn held_faces_of(
     parts: &Particles,
@@ -169,7 +170,7 @@ fn held_faces_of(
     dim: usize,
 ) -> HeldFaces {
     let profile = HalfSpaceColour::new(kernel, dx, dim);
-    (0..parts.len())
+    let normals: Vec<Option<([f64; 3], f64)>> = (0..parts.len())
         .into_par_iter()
         .map(|i| {
             if !parts.evolve[i] {
@@ -179,11 +180,74 @@ fn held_faces_of(
             let norm = f.moment_norm();
             (f.left_out && f.meets_face()).then(|| {
                 let m = f.moment;
-                (
-                    [m[0] / norm, m[1] / norm, m[2] / norm],
-                    profile.depth(f.colour),
-                )
+                ([m[0] / norm, m[1] / norm, m[2] / norm], f.colour)
             })
+        })
+        .collect();
+    let bend = face_curvatures(parts, cells, kernel, dim, &normals);
+    normals
+        .into_par_iter()
+        .zip(bend)
+        .map(|(face, div)| face.map(|(n, chi)| (n, profile.depth_bent(chi, div, dim))))
+        .collect()
+}
+
+/// The divergence of the face normals (into the body) at each face particle, `-(k1 + k2)` of
+/// a face with principal curvatures `k1`, `k2` (positive where the body is convex): from the
+/// face particles' normals by the first-order-consistent gradient (`sum_j V_j (n_j - n_i) x
+/// grad W_ij` times the inverse of the same sum over `x_j - x_i`, exact for a linear field,
+/// one-sided as the face band is), then averaged over the face neighbours by the kernel, as a
+/// staircase's normals scatter by about a tenth of a radian from particle to particle.
+fn face_curvatures(
+    parts: &Particles,
+    cells: &CellList,
+    kernel: &(impl Kernel + ?Sized),
+    dim: usize,
+    faces: &[Option<([f64; 3], f64)>],
+) -> Vec<f64> {
+    use nalgebra::Matrix3;
+    let raw: Vec<f64> = (0..parts.len())
+        .into_par_iter()
+        .map(|i| {
+            let Some((ni, _)) = faces[i] else {
+                return 0.0;
+            };
+            let (mut g, mut m) = (Matrix3::<f64>::zeros(), Matrix3::<f64>::zeros());
+            cells.for_each_neighbour(parts, i, |j, r, r2| {
+                let Some((nj, _)) = faces[j] else { return };
+                if r2 == 0.0 {
+                    return;
+                }
+                // grad_i W_ij = r dW/dr / |r| with r = x_i - x_j.
+                let f = parts.volume(j) * kernel.dw_dr_over_r(r2.sqrt());
+                for a in 0..dim {
+                    for b in 0..dim {
+                        g[(a, b)] += (nj[a] - ni[a]) * r[b] * f;
+                        m[(a, b)] -= r[a] * r[b] * f;
+                    }
+                }
+            });
+            if dim == 2 {
+                m[(2, 2)] = 1.0;
+            }
+            m.try_inverse().map_or(0.0, |inv| (g * inv).trace())
+        })
+        .collect();
+    (0..parts.len())
+        .into_par_iter()
+        .map(|i| {
+            if faces[i].is_none() {
+                return 0.0;
+            }
+            let (mut w, mut wd) = (kernel.w(0.0), kernel.w(0.0) * raw[i]);
+            cells.for_each_neighbour(parts, i, |j, _, r2| {
+                if r2 > 0.0 && faces[j].is_some() {
+                    let k = kernel.w(r2.sqrt());
+                    w += k;
+                    wd += k * raw[j];
+                }
+            });
+            wd / w
         })
         .collect()
 }
@@ -292,6 +356,11 @@ struct HalfSpaceColour {
     support: f64,
     /// chi at depths `k * support / (len - 1)` (1/2 to 1).
     table: Vec<f64>,
+    /// At the same depths, the second lateral moment of the kernel over the face's plane,
+    /// `int W rho^2 dA` (2D: `int W u^2 du`): a face bent by principal curvatures `k1`, `k2`
+    /// (convex positive) leaves out a shell `(k1 x^2 + k2 y^2) / 2` thick between it and its
+    /// tangent plane, so the colour reads `(k1 + k2) / (2 (dim - 1))` times this less.
+    bend: Vec<f64>,
 }
 
 impl HalfSpaceColour {
@@ -351,7 +420,41 @@ impl HalfSpaceColour {
                 a.1 + (b.1 - a.1) * (d - a.0) / (b.0 - a.0)
             };
         }
-        HalfSpaceColour { support, table }
+        let moment = |z: f64| -> f64 {
+            let u_max = (support * support - z * z).max(0.0).sqrt();
+            let du = u_max / n_r as f64;
+            (0..n_r)
+                .map(|k| {
+                    let u = (k as f64 + 0.5) * du;
+                    let w = kernel.w((z * z + u * u).sqrt()) * u * u * du;
+                    if dim == 3 {
+                        w * 2.0 * std::f64::consts::PI * u
+                    } else {
+                        2.0 * w
+                    }
+                })
+                .sum()
+        };
+        let bend = (0..=n).map(|m| moment(m as f64 * h)).collect();
+        HalfSpaceColour {
+            support,
+            table,
+            bend,
+        }
+    }
+
+    /// The depth of a point whose colour is `chi` below a face whose normals (into the body)
+    /// diverge by `div` (`-(k1 + k2)`): the plane's depth of the colour the tangent plane would
+    /// give, `chi - div I(d) / (2 (dim - 1))`, two fixed-point steps (the correction is a few
+    /// per cent of the colour).
+    fn depth_bent(&self, chi: f64, div: f64, dim: usize) -> f64 {
+        let mut d = self.depth(chi);
+        let c = div / (2.0 * (dim as f64 - 1.0));
+        for _ in 0..2 {
+            let k = ((d / self.support) * (self.bend.len() - 1) as f64).round() as usize;
+            d = self.depth(chi - c * self.bend[k.min(self.bend.len() - 1)]);
+        }
+        d
     }
 
     /// The depth whose colour is `chi` (0 at or below 1/2, the support at or above the
