@@ -1,14 +1,18 @@
 //! Heat-transfer maps on a wall's STL surface, per triangle, for a thermal finite-element model.
 //!
-//! **Where a particle's heat goes.** Every particle of the wall is projected onto the mesh (in
-//! the wall's reference pose, where the mesh was placed) and its heat flow is spread over the
-//! surface around its projection `c` with the weight `K(d) = (1 - (d/R)^2)^2`, `R` the kernel
-//! support, integrated over each triangle (sampled at about one point per `dx^2`). The weights
-//! of one particle sum to one, so the map's total `sum_t q_t A_t` is the wall's heat flow to
-//! round-off, for any mesh; a flat face of large triangles still gets a smooth, uniform flux
-//! (no lattice aliasing), and triangles smaller than `dx` each get their share. A particle
-//! whose surroundings have no sample (a mesh far from the wall) gives all to its closest
-//! triangle.
+//! **Where a particle's heat goes.** Every particle of the wall (in the wall's reference pose,
+//! where the mesh was placed) gets, for each face of the mesh within the kernel support `R` of
+//! it (its near triangles grouped by normal, within about 25 degrees), a spread over that face
+//! around its closest point `c` on it with the weight `K(d) = (1 - (d/R)^2)^3`, integrated over
+//! each triangle (sampled at about one point per `dx^2`) and folded back at the face's edges
+//! and corners by mirror images of `c` (across the nearest edge where the face meets another
+//! or ends, across the nearest one not parallel to it, and across both), so a uniform flux maps
+//! uniformly up to the edges. Each spread sums to one. At each energy step the particle's heat
+//! is split between its faces by how squarely each faces its partners, `max(0, n . u)` with
+//! `u = sum_j a_pj (x_j - x_p)` over its pairs with other phases: the heat goes to the face it
+//! crosses, not to a dry face nearby (edges, thin walls wetted on one side). The map's total
+//! `sum_t q_t A_t` is the wall's heat flow to round-off, for any mesh; triangles smaller than
+//! `dx` each get their share. A particle deeper than `R` gives all to its closest triangle.
 //!
 //! **What each triangle gets.** With each wall particle's heat flow out of the wall
 //! `Q_p = -sum_j a_pj (T_j - T_p)` and conductance `G_p = sum_j a_pj` over its pairs with
@@ -93,25 +97,86 @@ pub struct Sums {
 }
 
 /// One particle's exchange with other phases: heat out of the wall `Q_p` [W], conductance
-/// `G_p` [W/K] and temperature.
+/// `G_p` [W/K], temperature, and the direction its partners lie in (in the mesh's reference
+/// pose; any length).
 #[derive(Debug, Clone, Copy)]
 pub struct Exchange {
     pub heat_out: f64,
     pub conductance: f64,
     pub temp: f64,
+    pub toward: [f64; 3],
 }
 
 pub struct SurfaceMap {
     pub output: SurfaceOutput,
-    /// Entries of particle id `k`: `first[k]..first[k + 1]`.
+    /// Entries of particle id `k`: `first[k]..first[k + 1]`, each a triangle, its share of
+    /// its side's spread and which of the particle's sides it belongs to.
     first: Vec<u32>,
     triangle: Vec<u32>,
     weight: Vec<f64>,
+    side: Vec<u8>,
+    /// Sides of particle id `k`: `side_first[k]..side_first[k + 1]`, each the outward normal
+    /// of a face within the spreading radius (reference pose).
+    side_first: Vec<u32>,
+    side_normal: Vec<[f64; 3]>,
     /// Areas of the triangles [m^2].
     pub area: Vec<f64>,
     pub integrals: Integrals,
     /// The sums of the last energy step (buffers reused step to step).
     scratch: Sums,
+}
+
+/// Triangles whose normals agree to within about 25 degrees belong to one face of a particle.
+const SAME_FACE: f64 = 0.9;
+/// The most faces a particle's heat is split between (a corner has three).
+const MAX_SIDES: usize = 4;
+
+/// A face near a particle: its outward normal, and the particle's spread over its triangles
+/// (shares summing to one).
+struct Side {
+    normal: [f64; 3],
+    shares: Vec<(u32, f64)>,
+}
+
+impl Side {
+    fn whole(t: u32, normal: [f64; 3]) -> Self {
+        Side {
+            normal,
+            shares: vec![(t, 1.0)],
+        }
+    }
+}
+
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+fn dist2(a: [f64; 3], b: [f64; 3]) -> f64 {
+    (0..3).map(|k| (a[k] - b[k]).powi(2)).sum()
+}
+
+/// The point of the line through `a` and `b` closest to `p` (`u` along it from `a`, in units
+/// of `b - a`).
+fn line_parameter(p: [f64; 3], a: [f64; 3], b: [f64; 3]) -> f64 {
+    let ab: [f64; 3] = std::array::from_fn(|k| b[k] - a[k]);
+    let ap: [f64; 3] = std::array::from_fn(|k| p[k] - a[k]);
+    dot(ap, ab) / dot(ab, ab).max(f64::MIN_POSITIVE)
+}
+
+fn closest_on_line(p: [f64; 3], a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    let u = line_parameter(p, a, b);
+    std::array::from_fn(|k| a[k] + u * (b[k] - a[k]))
+}
+
+/// The mirror image of `p` across the line through `a` and `b`.
+fn reflect(p: [f64; 3], a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    let f = closest_on_line(p, a, b);
+    std::array::from_fn(|k| 2.0 * f[k] - p[k])
+}
+
+fn closest_on_segment(p: [f64; 3], a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    let u = line_parameter(p, a, b).clamp(0.0, 1.0);
+    std::array::from_fn(|k| a[k] + u * (b[k] - a[k]))
 }
 
 /// Points on triangle `(a, b, c)` about `s` apart, each with its share of the area (the
@@ -165,6 +230,7 @@ impl SurfaceMap {
         let mesh = &output.mesh;
         let nt = mesh.triangles.len();
         let area: Vec<f64> = (0..nt).map(|t| mesh.triangle(t).0).collect();
+        let normal: Vec<[f64; 3]> = (0..nt).map(|t| mesh.triangle(t).2).collect();
         // Samples of the surface, hashed in cells of the spreading radius.
         let mut samples: Vec<([f64; 3], f64, u32)> = Vec::new();
         let mut buf = Vec::new();
@@ -178,67 +244,187 @@ impl SurfaceMap {
         for (k, s) in samples.iter().enumerate() {
             grid.entry(cell(s.0)).or_default().push(k as u32);
         }
-        let r2 = radius * radius;
-        let entries: Vec<(u32, Vec<(u32, f64)>)> = members
-            .par_iter()
-            .map(|&(id, x)| {
-                let (near, c) = mesh.closest(x);
-                let home = cell(c);
-                let mut w: Vec<(u32, f64)> = Vec::new();
-                for dz in -1..=1 {
-                    for dy in -1..=1 {
-                        for dx in -1..=1 {
-                            let Some(list) = grid.get(&[home[0] + dx, home[1] + dy, home[2] + dz])
-                            else {
-                                continue;
-                            };
-                            for &k in list {
-                                let (p, a, t) = samples[k as usize];
-                                let d2: f64 = (0..3).map(|m| (p[m] - c[m]).powi(2)).sum();
-                                if d2 >= r2 {
-                                    continue;
-                                }
-                                let x = 1.0 - d2 / r2;
-                                let add = a * x * x * x;
-                                match w.iter_mut().find(|e| e.0 == t) {
-                                    Some(e) => e.1 += add,
-                                    None => w.push((t, add)),
-                                }
-                            }
+        // The samples within `reach` cells of `p`'s.
+        let around = |p: [f64; 3], reach: i64, f: &mut dyn FnMut(usize)| {
+            let home = cell(p);
+            for dz in -reach..=reach {
+                for dy in -reach..=reach {
+                    for dx in -reach..=reach {
+                        if let Some(list) = grid.get(&[home[0] + dx, home[1] + dy, home[2] + dz]) {
+                            list.iter().for_each(|&k| f(k as usize));
                         }
                     }
                 }
-                let total: f64 = w.iter().map(|e| e.1).sum();
-                // Shares below 1e-6 are dropped; the rest renormalised to sum to one.
-                w.retain(|e| e.1 > 1e-6 * total);
-                let total: f64 = w.iter().map(|e| e.1).sum();
-                if w.is_empty() || total <= 0.0 {
-                    w = vec![(near as u32, 1.0)];
-                } else {
-                    for e in &mut w {
-                        e.1 /= total;
+            }
+        };
+        // Each edge's two triangles (a closed mesh: two per edge).
+        let mut edges: rustc_hash::FxHashMap<(u32, u32), [u32; 2]> = Default::default();
+        for (t, tri) in mesh.triangles.iter().enumerate() {
+            for e in 0..3 {
+                let (a, b) = (tri[e], tri[(e + 1) % 3]);
+                edges
+                    .entry((a.min(b), a.max(b)))
+                    .and_modify(|p| p[1] = t as u32)
+                    .or_insert([t as u32, u32::MAX]);
+            }
+        }
+        let r2 = radius * radius;
+        let kernel = |d2: f64| {
+            let x = 1.0 - d2 / r2;
+            if x > 0.0 {
+                x * x * x
+            } else {
+                0.0
+            }
+        };
+        let entries: Vec<(u32, Vec<Side>)> = members
+            .par_iter()
+            .map(|&(id, x)| {
+                // The triangles within the radius of the particle, nearest first.
+                let mut near: Vec<(u32, f64)> = Vec::new();
+                around(x, 1, &mut |k| {
+                    let (p, _, t) = samples[k];
+                    let d2: f64 = (0..3).map(|m| (p[m] - x[m]).powi(2)).sum();
+                    if d2 < r2 {
+                        match near.iter_mut().find(|e| e.0 == t) {
+                            Some(e) => e.1 = e.1.min(d2),
+                            None => near.push((t, d2)),
+                        }
+                    }
+                });
+                if near.is_empty() {
+                    // Deeper than the radius (it exchanges with no other phase): all to the
+                    // closest triangle.
+                    let (t, _) = mesh.closest(x);
+                    return (id, vec![Side::whole(t as u32, normal[t])]);
+                }
+                near.sort_by(|a, b| a.1.total_cmp(&b.1));
+                // Faces: the near triangles grouped by normal, each seeded by its nearest.
+                let mut faces: Vec<([f64; 3], Vec<u32>)> = Vec::new();
+                for &(t, _) in &near {
+                    let n = normal[t as usize];
+                    let full = faces.len() >= MAX_SIDES;
+                    match faces.iter_mut().find(|f| dot(f.0, n) > SAME_FACE) {
+                        Some(f) => f.1.push(t),
+                        None if !full => faces.push((n, vec![t])),
+                        None => {
+                            let best = (0..faces.len())
+                                .max_by(|&a, &b| dot(faces[a].0, n).total_cmp(&dot(faces[b].0, n)))
+                                .expect("a face");
+                            faces[best].1.push(t);
+                        }
                     }
                 }
-                w.sort_by_key(|e| e.0);
-                (id, w)
+                let sides = faces
+                    .into_iter()
+                    .map(|(n, tris)| {
+                        // The particle's closest point on this face, and its mirror images
+                        // across the face's nearest edges within the radius (where the face
+                        // meets another at an angle, or ends), the nearest and the nearest not
+                        // parallel to it (a corner: then also the image across both): the
+                        // part of the spread beyond an edge folds back onto the face, so a
+                        // uniform flux stays uniform up to its edges and corners.
+                        let c = tris
+                            .iter()
+                            .map(|&t| mesh.closest_on(t as usize, x))
+                            .min_by(|a, b| dist2(*a, x).total_cmp(&dist2(*b, x)))
+                            .expect("a triangle");
+                        let mut lines: Vec<(f64, [f64; 3], [f64; 3])> = Vec::new();
+                        for &t in &tris {
+                            let tri = mesh.triangles[t as usize];
+                            for e in 0..3 {
+                                let (a, b) = (tri[e], tri[(e + 1) % 3]);
+                                let pair = edges[&(a.min(b), a.max(b))];
+                                let other = if pair[0] == t { pair[1] } else { pair[0] };
+                                if other != u32::MAX && dot(normal[other as usize], n) > SAME_FACE {
+                                    continue;
+                                }
+                                let (pa, pb) =
+                                    (mesh.vertices[a as usize], mesh.vertices[b as usize]);
+                                let d2 = dist2(c, closest_on_segment(c, pa, pb));
+                                if d2 < r2 {
+                                    lines.push((d2, pa, pb));
+                                }
+                            }
+                        }
+                        lines.sort_by(|a, b| a.0.total_cmp(&b.0));
+                        let mut images = vec![c];
+                        if let Some(&(_, a1, b1)) = lines.first() {
+                            images.push(reflect(c, a1, b1));
+                            let along = |a: [f64; 3], b: [f64; 3]| {
+                                let d: [f64; 3] = std::array::from_fn(|k| b[k] - a[k]);
+                                let l = dot(d, d).sqrt();
+                                d.map(|x| x / l)
+                            };
+                            let u1 = along(a1, b1);
+                            if let Some(&(_, a2, b2)) = lines
+                                .iter()
+                                .find(|l| dot(along(l.1, l.2), u1).abs() < SAME_FACE)
+                            {
+                                images.push(reflect(c, a2, b2));
+                                images.push(reflect(images[1], a2, b2));
+                            }
+                        }
+                        let mut w: Vec<(u32, f64)> = Vec::new();
+                        around(c, 2, &mut |k| {
+                            let (p, a, t) = samples[k];
+                            if dot(normal[t as usize], n) <= SAME_FACE {
+                                return;
+                            }
+                            let add: f64 = images.iter().map(|&m| kernel(dist2(p, m))).sum();
+                            if add <= 0.0 {
+                                return;
+                            }
+                            match w.iter_mut().find(|e| e.0 == t) {
+                                Some(e) => e.1 += a * add,
+                                None => w.push((t, a * add)),
+                            }
+                        });
+                        let total: f64 = w.iter().map(|e| e.1).sum();
+                        // Shares below 1e-6 are dropped; the rest renormalised to sum to one.
+                        w.retain(|e| e.1 > 1e-6 * total);
+                        let total: f64 = w.iter().map(|e| e.1).sum();
+                        if w.is_empty() || total <= 0.0 {
+                            return Side::whole(tris[0], n);
+                        }
+                        for e in &mut w {
+                            e.1 /= total;
+                        }
+                        w.sort_by_key(|e| e.0);
+                        Side {
+                            normal: n,
+                            shares: w,
+                        }
+                    })
+                    .collect();
+                (id, sides)
             })
             .collect();
         let ids = members.iter().map(|m| m.0 as usize + 1).max().unwrap_or(0);
-        let mut count = vec![0u32; ids + 1];
-        for (id, w) in &entries {
-            count[*id as usize + 1] = w.len() as u32;
+        // Per id: its sides and their shares, in two CSR layouts.
+        let (mut first, mut side_first) = (vec![0u32; ids + 1], vec![0u32; ids + 1]);
+        for (id, sides) in &entries {
+            side_first[*id as usize + 1] = sides.len() as u32;
+            first[*id as usize + 1] = sides.iter().map(|s| s.shares.len() as u32).sum();
         }
-        for k in 1..count.len() {
-            count[k] += count[k - 1];
+        for k in 1..=ids {
+            first[k] += first[k - 1];
+            side_first[k] += side_first[k - 1];
         }
-        let first = count;
-        let total = *first.last().unwrap_or(&0) as usize;
-        let (mut triangle, mut weight) = (vec![0u32; total], vec![0.0; total]);
-        for (id, w) in entries {
-            let start = first[id as usize] as usize;
-            for (k, (t, x)) in w.into_iter().enumerate() {
-                triangle[start + k] = t;
-                weight[start + k] = x;
+        let total = first[ids] as usize;
+        let (mut triangle, mut weight, mut side) =
+            (vec![0u32; total], vec![0.0; total], vec![0u8; total]);
+        let mut side_normal = vec![[0.0; 3]; side_first[ids] as usize];
+        for (id, sides) in entries {
+            let mut k = first[id as usize] as usize;
+            for (m, s) in sides.into_iter().enumerate() {
+                side_normal[side_first[id as usize] as usize + m] = s.normal;
+                for (t, x) in s.shares {
+                    triangle[k] = t;
+                    weight[k] = x;
+                    side[k] = m as u8;
+                    k += 1;
+                }
             }
         }
         SurfaceMap {
@@ -246,6 +432,9 @@ impl SurfaceMap {
             first,
             triangle,
             weight,
+            side,
+            side_first,
+            side_normal,
             area,
             integrals: Integrals::default(),
             scratch: Sums::default(),
@@ -283,8 +472,25 @@ impl SurfaceMap {
                 continue;
             }
             let Some(e) = exchange(i) else { continue };
+            // The particle's heat goes to the sides its partners lie beyond: each side by how
+            // squarely it faces them, `max(0, n . u)`, over the sum (each side's shares sum
+            // to one, so the particle's still do); a particle no side of which faces them
+            // gives all to its nearest side.
+            let sides = self.side_first[id] as usize..self.side_first[id + 1] as usize;
+            let mut facing = [0.0; MAX_SIDES];
+            for (f, n) in facing.iter_mut().zip(&self.side_normal[sides]) {
+                *f = dot(*n, e.toward).max(0.0);
+            }
+            let facing_total: f64 = facing.iter().sum();
+            if facing_total > 0.0 {
+                facing.iter_mut().for_each(|f| *f /= facing_total);
+            } else {
+                facing = [0.0; MAX_SIDES];
+                facing[0] = 1.0;
+            }
             for k in self.first[id] as usize..self.first[id + 1] as usize {
-                let (t, w) = (self.triangle[k] as usize, self.weight[k]);
+                let t = self.triangle[k] as usize;
+                let w = self.weight[k] * facing[self.side[k] as usize];
                 s.heat[t] += w * e.heat_out;
                 s.conductance[t] += w * e.conductance;
                 s.conductance_temp[t] += w * e.conductance * e.temp;
@@ -385,6 +591,9 @@ impl SurfaceMap {
         self.first.capacity() * 4
             + self.triangle.capacity() * 4
             + self.weight.capacity() * 8
+            + self.side.capacity()
+            + self.side_first.capacity() * 4
+            + self.side_normal.capacity() * 24
             + self.area.capacity() * 8
             + 3 * 8 * self.area.len()
     }

@@ -116,51 +116,83 @@ fn the_map_of_a_turning_wall_carries_its_heat_flow_to_round_off() {
     assert!(e_now < 1e-9 && e_avg < 1e-9, "{e_now} {e_avg}");
 }
 
-#[test]
-fn a_flat_heated_plate_maps_a_uniform_flux() {
+/// A plate `thickness` thick under oil (nothing below it), both periodic across: the flux
+/// is uniform, so any spread in the map is the map's own. Returns the top triangles' largest
+/// deviations from the mean of those away from the edges (two spreading radii), away from
+/// and near the edges, and the share of the heat mapped to the other faces.
+fn plate_map(thickness: f64) -> (f64, f64, f64) {
     let dir = tempfile::tempdir().unwrap();
-    // A plate under oil, both periodic across: the flux is uniform, so any spread in the map
-    // is the map's own.
     write_binary(
         &dir.path().join("plate.stl"),
-        &cuboid([0.0; 3], [0.2, 0.2, 0.04], 8),
+        &cuboid([0.0; 3], [0.2, 0.2, thickness], 8),
     );
-    let src = "[simulation]\ndimension = 3\ndx = 0.01\nend_time = 100.0\nenergy_transport = true\n\
-        [domain]\nlo = [0.0, 0.0, 0.0]\nhi = [0.2, 0.2, 0.12]\nperiodic = [true, true, false]\n\
+    let src = format!(
+        "[simulation]\ndimension = 3\ndx = 0.01\nend_time = 100.0\nenergy_transport = true\n\
+        [domain]\nlo = [0.0, 0.0, 0.0]\nhi = [0.2, 0.2, {top}]\nperiodic = [true, true, false]\n\
         [[phase]]\nname = \"oil\"\ntype = \"FLUID\"\nrho_0 = 850.0\ntemp_0 = 300.0\nheat_cap = 2000.0\nheat_cond = 0.15\n\
         [[phase]]\nname = \"plate\"\ntype = \"WALL\"\nrho_0 = 7800.0\ntemp_0 = 400.0\nheat_cap = 500.0\nheat_cond = 40.0\n\
-        [[region]]\nphase = \"oil\"\nshape = \"box\"\nlo = [0.0, 0.0, 0.04]\nhi = [0.2, 0.2, 0.12]\n\
+        [[region]]\nphase = \"oil\"\nshape = \"box\"\nlo = [0.0, 0.0, {thickness}]\nhi = [0.2, 0.2, {top}]\n\
         [[region]]\nphase = \"plate\"\nshape = \"stl\"\nfile = \"plate.stl\"\n\
-        [[surface_output]]\nphase = \"plate\"\ninterval = 10.0\n";
-    let mut s = solver_in(dir.path(), src);
+        [[surface_output]]\nphase = \"plate\"\ninterval = 10.0\n",
+        top = thickness + 0.08
+    );
+    let mut s = solver_in(dir.path(), &src);
     s.advance_to(20.0).unwrap();
     let frames = s.surface_maps();
     let f = &frames[0];
     let mesh = &f.map.output.mesh;
-    // Within one spreading radius (the kernel support) of an edge, heat spreads onto the
-    // side faces, and wall particles nearer a side face than the top go there: the edge
-    // zone is two radii wide.
     let r = 2.0 * s.case().simulation.h() * 2.0;
-    let mut top = Vec::new();
+    let (mut inner, mut edge, mut other, mut total) = (Vec::new(), Vec::new(), 0.0, 0.0);
     for t in 0..mesh.triangles.len() {
-        let (_, c, n) = mesh.triangle(t);
-        let inner = (0..2).all(|a| c[a] > r && c[a] < 0.2 - r);
-        if n[2] > 0.99 && inner {
-            top.push(f.now.q[t]);
+        let (a, c, n) = mesh.triangle(t);
+        total += f.now.q[t] * a;
+        if n[2] > 0.99 {
+            if (0..2).all(|k| c[k] > r && c[k] < 0.2 - r) {
+                inner.push(f.now.q[t]);
+            } else {
+                edge.push(f.now.q[t]);
+            }
+        } else {
+            other += f.now.q[t] * a;
         }
     }
-    let mean = top.iter().sum::<f64>() / top.len() as f64;
-    let spread = top
-        .iter()
-        .fold(0.0f64, |m, q| m.max((q / mean - 1.0).abs()));
+    assert!(inner.len() >= 16);
+    let mean = inner.iter().sum::<f64>() / inner.len() as f64;
+    assert!(mean > 0.0);
+    let spread = |v: &[f64]| v.iter().fold(0.0f64, |m, q| m.max((q / mean - 1.0).abs()));
+    let (si, se, so) = (spread(&inner), spread(&edge), other / total);
     println!(
-        "flat plate: {} top triangles away from the edges, mean q = {mean:.5e} W/m^2, largest \
-         deviation {:.3} % (bar 2 %)",
-        top.len(),
-        100.0 * spread
+        "plate {thickness} m thick: {} top triangles away from the edges, mean q = {mean:.5e} \
+         W/m^2, largest deviation {:.3} %; {} near the edges: {:.3} %; other faces {so:.2e} of \
+         the heat",
+        inner.len(),
+        100.0 * si,
+        edge.len(),
+        100.0 * se
     );
-    assert!(top.len() >= 16 && mean > 0.0);
-    assert!(spread < 0.02, "{spread}");
+    (si, se, so)
+}
+
+#[test]
+fn a_flat_heated_plate_maps_a_uniform_flux_up_to_its_edges() {
+    // Each particle's heat goes to the face its partners lie beyond (the oil is above), and a
+    // face's spread folds back at its edges and corners (mirror images). Before (session 13):
+    // 11.8 % of the heat went to the side faces and the top triangles within two radii of the
+    // edges read up to 53.7 % off.
+    let (inner, edge, other) = plate_map(0.04);
+    assert!(inner < 0.02, "{inner}");
+    assert!(edge < 0.01, "{edge}");
+    assert!(other.abs() < 1e-12, "{other}");
+}
+
+#[test]
+fn a_thin_plate_wetted_on_one_side_maps_its_heat_to_that_side() {
+    // Two spacings thick, less than the spreading radius: every particle is near both faces,
+    // and all its heat goes to the wetted top (before: 29.2 % went to the dry bottom and sides,
+    // and the top read 22 % low away from the edges).
+    let (inner, edge, other) = plate_map(0.02);
+    assert!(inner < 0.02 && edge < 0.01, "{inner} {edge}");
+    assert!(other.abs() < 1e-12, "{other}");
 }
 
 #[test]

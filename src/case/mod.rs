@@ -287,6 +287,16 @@ impl RigidPose {
         x
     }
 
+    /// A direction now, in the reference pose (turned back by the angle).
+    pub fn unturn(&self, d: [f64; 3]) -> [f64; 3] {
+        let (a, b) = self.axis.plane();
+        let (s, c) = self.angle.sin_cos();
+        let mut r = d;
+        r[a] = c * d[a] + s * d[b];
+        r[b] = -s * d[a] + c * d[b];
+        r
+    }
+
     /// Velocity and acceleration of the body's point now at `x` (centripetal, and tangential
     /// while the speed ramps).
     pub fn velocity_acceleration(&self, x: [f64; 3]) -> ([f64; 3], [f64; 3]) {

@@ -358,6 +358,13 @@ impl Mesh {
         (tri as usize, [proj.point.x, proj.point.y, proj.point.z])
     }
 
+    /// The point of triangle `t` closest to `p`.
+    pub fn closest_on(&self, t: usize, p: [f64; 3]) -> [f64; 3] {
+        let [a, b, c] = self.triangles[t].map(|i| v3(self.vertices[i as usize]));
+        let proj = parry3d_f64::shape::Triangle::new(a, b, c).project_local_point(v3(p), true);
+        [proj.point.x, proj.point.y, proj.point.z]
+    }
+
     /// Area, centre and unit outward normal of triangle `t`.
     pub fn triangle(&self, t: usize) -> (f64, [f64; 3], [f64; 3]) {
         let [a, b, c] = self.triangles[t].map(|i| self.vertices[i as usize]);

@@ -521,6 +521,28 @@ pub fn pair_coefficient(parts: &Particles, i: usize, j: usize, factor: f64, scal
     4.0 * (masses / densities) * conductivity * (-factor) * scale
 }
 
+/// A particle's exchange with other phases: the heat flowing in [W] (as
+/// [`Conduction::cross_flow`]), the conductance `sum_j a_ij` over those pairs [W/K], and the
+/// direction its partners lie in, `sum_j a_ij (x_j - x_i)` [W m/K] (the side of a wall its
+/// heat crosses).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct CrossExchange {
+    pub heat_in: f64,
+    pub conductance: f64,
+    pub toward: [f64; 3],
+}
+
+impl CrossExchange {
+    #[inline]
+    fn add(&mut self, a: f64, difference: f64, toward: [f64; 3]) {
+        self.heat_in += a * difference;
+        self.conductance += a;
+        for (t, x) in self.toward.iter_mut().zip(toward) {
+            *t += a * x;
+        }
+    }
+}
+
 impl Conduction {
     /// Builds the pair list of every particle from the cell list (particles sorted by it).
     ///
@@ -652,16 +674,20 @@ impl Conduction {
         q
     }
 
-    /// `(cross, conductance)` of particle `i`: the heat flowing in from other phases [W] (as
-    /// [`Self::cross_flow`]) and `sum_j a_ij` over those pairs [W/K].
-    pub fn cross_exchange(&self, temp: &[f64], i: usize) -> (f64, f64) {
+    /// [`CrossExchange`] of particle `i`; `toward(j)` is `x_j - x_i` (the minimum image).
+    pub fn cross_exchange(
+        &self,
+        temp: &[f64],
+        i: usize,
+        toward: impl Fn(usize) -> [f64; 3],
+    ) -> CrossExchange {
         let ti = temp[i];
-        let (mut q, mut g) = (0.0, 0.0);
+        let mut e = CrossExchange::default();
         for k in self.split[i]..self.offset[i + 1] {
-            q += self.coef[k] * (temp[self.neighbour[k] as usize] - ti);
-            g += self.coef[k];
+            let (j, a) = (self.neighbour[k] as usize, self.coef[k]);
+            e.add(a, temp[j] - ti, toward(j));
         }
-        (q, g)
+        e
     }
 
     /// One sweep over all particles from the temperatures `temp`: `rate` gets dT/dt (zero for
@@ -1111,22 +1137,22 @@ impl<K: Kernel + ?Sized> MovingConduction<'_, K> {
     }
 
     /// [`Conduction::cross_exchange`] from the neighbour search.
-    pub fn cross_exchange(&self, i: usize) -> (f64, f64) {
+    pub fn cross_exchange(&self, i: usize) -> CrossExchange {
         let p = self.parts;
         let (ti, phase) = (p.temp[i], p.phase[i]);
-        let (mut q, mut g) = (0.0, 0.0);
+        let mut e = CrossExchange::default();
         if !self.cells.meets_other_phases(i) {
-            return (q, g);
+            return e;
         }
-        self.cells.for_each_neighbour(p, i, |j, _, r2| {
+        self.cells.for_each_neighbour(p, i, |j, r, r2| {
             if p.phase[j] == phase {
                 return;
             }
             let a = pair_coefficient(p, i, j, pair_factor(self.kernel, r2, self.eta2), self.scale);
-            q += a * (p.temp[j] - ti);
-            g += a;
+            // r = x_i - x_j.
+            e.add(a, p.temp[j] - ti, [-r[0], -r[1], -r[2]]);
         });
-        (q, g)
+        e
     }
 
     /// [`Conduction::max_row_rate`] from the neighbour search, without storing the pairs (a

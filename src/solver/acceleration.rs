@@ -421,7 +421,7 @@ impl Solver {
                     let held = regions.iter().any(|r| {
                         r.phase == ph && crate::geometry::contains(&r.shape, p.position(i), dim)
                     });
-                    (moving.cross_exchange(i).1, held)
+                    (moving.cross_exchange(i).conductance, held)
                 })
                 .collect();
             for (i, (g, h)) in each.into_iter().enumerate() {
@@ -690,7 +690,7 @@ impl Solver {
             let (mut capacity, mut pairs) = (0.0, 0.0);
             for i in (0..p.len()).filter(|&i| p.phase[i] as usize == pi) {
                 capacity += p.capacity(i);
-                pairs += moving.cross_exchange(i).1;
+                pairs += moving.cross_exchange(i).conductance;
             }
             let area = 2.0
                 * crate::monitors::phase_boundary(p, &self.cells, &self.kernel, pi as u16)

@@ -210,16 +210,23 @@ impl Solver {
 
     /// Heat out of particle `i` into other phases, its conductance to them and its
     /// temperature, at the current temperatures; `cross` from a sweep already made, if given.
+    /// The direction its partners lie in is turned back to the wall's reference pose, where
+    /// its map was built.
     fn exchange(&self, i: usize, cross: Option<f64>) -> Exchange {
-        let (q, g) = if self.is_moving() {
+        let p = &self.parts;
+        let e = if self.is_moving() {
             self.moving_conduction().cross_exchange(i)
         } else {
-            self.conduction.cross_exchange(&self.parts.temp, i)
+            let xi = p.position(i);
+            self.conduction
+                .cross_exchange(&p.temp, i, |j| self.cells.displacement(p.position(j), xi))
         };
+        let pose = self.wall_poses.get(p.phase[i] as usize).copied().flatten();
         Exchange {
-            heat_out: -cross.unwrap_or(q),
-            conductance: g,
-            temp: self.parts.temp[i],
+            heat_out: -cross.unwrap_or(e.heat_in),
+            conductance: e.conductance,
+            temp: p.temp[i],
+            toward: pose.map_or(e.toward, |pose| pose.unturn(e.toward)),
         }
     }
 
