@@ -483,6 +483,7 @@ fn check(path: &Path, iterations: usize, probe: Option<f64>) -> Result<()> {
 }
 
 fn run(path: &Path, output: Option<PathBuf>, quiet: bool) -> Result<()> {
+    let setup = Instant::now();
     let case = Case::load(path)?;
     let out_dir = output.unwrap_or_else(|| case.output_dir());
     let (start, end) = (case.simulation.start_time, case.simulation.end_time);
@@ -502,6 +503,7 @@ fn run(path: &Path, output: Option<PathBuf>, quiet: bool) -> Result<()> {
         ProgressStyle::with_template("{bar:40} {percent:>3}% t = {msg} [{elapsed} < {eta}]")
             .expect("valid template"),
     );
+    let setup = setup.elapsed().as_secs_f64();
     let t0 = Instant::now();
     let sorts0 = solver.neighbour_sorts();
     let energy0 = solver.energy_steps();
@@ -513,7 +515,8 @@ fn run(path: &Path, output: Option<PathBuf>, quiet: bool) -> Result<()> {
     let secs = t0.elapsed().as_secs_f64();
     let n = solver.particles().len();
     say!(
-        "{} steps, {n} particles, {secs:.2} s ({:.3e} particle-steps/s)",
+        "{} steps, {n} particles, {secs:.2} s ({:.3e} particle-steps/s); set-up {setup:.2} s \
+         (case, fill, cells, pairs)",
         summary.steps,
         (summary.steps as f64 * n as f64) / secs
     );
