@@ -39,7 +39,8 @@ fn check_reports_counts_time_step_and_memory() {
 #[test]
 fn check_of_a_moving_case_reports_its_thermal_bounds_and_energy_spacing() {
     let text = stdout_of(tool().args(["check", "examples/gear_splash.toml"]));
-    // A moving case keeps no pair list: the limits come from one built at the start.
+    // A moving case keeps no pair list: the maximum-principle limit comes from the neighbour
+    // search, and the power iteration (which would build the list) runs only when asked.
     assert!(!text.contains("inf s"), "{text}");
     assert!(text.contains("h = 0.0045 m"), "{text}");
     assert!(text.contains("capped by the case's duration"), "{text}");
@@ -48,6 +49,28 @@ fn check_of_a_moving_case_reports_its_thermal_bounds_and_energy_spacing() {
         "{text}"
     );
     assert!(text.contains("moving fluid: first step"), "{text}");
+    assert!(text.contains("maximum-principle limit"), "{text}");
+    assert!(
+        text.contains("measured stability limit: not measured"),
+        "{text}"
+    );
+    let asked = stdout_of(tool().args([
+        "check",
+        "--stability-iterations",
+        "50",
+        "examples/gear_splash.toml",
+    ]));
+    assert!(
+        asked.contains("measured stability limit (power iteration, 50 its)"),
+        "{asked}"
+    );
+    // The same maximum-principle limit either way.
+    let line = |t: &str| {
+        t.lines()
+            .find(|l| l.contains("maximum-principle limit"))
+            .map(str::to_owned)
+    };
+    assert_eq!(line(&text), line(&asked));
 }
 
 #[test]

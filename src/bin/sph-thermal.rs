@@ -92,9 +92,10 @@ enum Command {
     /// Validate a case and print particle counts, time step and memory estimate.
     Check {
         case: PathBuf,
-        /// Power iterations for the measured stability limit (0 to skip).
-        #[arg(long, default_value_t = 200)]
-        stability_iterations: usize,
+        /// Power iterations for the measured stability limit (0 to skip; default 200 for a
+        /// case at rest, 0 for a moving one, whose pair list it would build).
+        #[arg(long)]
+        stability_iterations: Option<usize>,
         /// A moving case with thermal acceleration: also run it for this much of the flow's
         /// own time [s] and measure each evolving wall's conductance (its heat over its excess
         /// above the feed) for tau_s, instead of only bounding it.
@@ -207,7 +208,7 @@ fn main() -> ExitCode {
 
 type Result<T> = std::result::Result<T, Box<dyn std::error::Error + Send + Sync>>;
 
-fn check(path: &Path, iterations: usize, probe: Option<f64>) -> Result<()> {
+fn check(path: &Path, iterations: Option<usize>, probe: Option<f64>) -> Result<()> {
     if let Some(span) = probe.filter(|s| !(s.is_finite() && *s > 0.0)) {
         return Err(format!(
             "--probe {span}: expected a positive, finite span of the flow's own time [s]"
@@ -351,6 +352,15 @@ fn check(path: &Path, iterations: usize, probe: Option<f64>) -> Result<()> {
             pos,
             pos / info.diffusion_time
         );
+        let iterations = iterations.unwrap_or(if solver.is_moving() { 0 } else { 200 });
+        if iterations == 0 && solver.is_moving() {
+            say!(
+                "  measured stability limit: not measured (a moving case keeps no pair list; \
+                 building one for the power iteration takes {:.0} MiB): \
+                 --stability-iterations 200 measures it at the starting positions",
+                info.pairs as f64 * 12.0 / (1u64 << 20) as f64
+            );
+        }
         if iterations > 0 {
             let lim = solver.stability_limit(iterations);
             say!(

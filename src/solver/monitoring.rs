@@ -293,7 +293,13 @@ impl Solver {
 
     /// Largest step that keeps forward Euler a convex combination (maximum principle) [s].
     pub fn positivity_limit(&self) -> f64 {
-        let r = self.pair_list().max_row_rate();
+        // A moving case keeps no pair list: its rows summed from the neighbour search (a list
+        // built for this would hold 12 bytes a pair, several times the case's own memory).
+        let r = if self.is_moving() && self.case.simulation.energy_transport {
+            self.moving_conduction().max_row_rate()
+        } else {
+            self.conduction.max_row_rate()
+        };
         if r > 0.0 {
             1.0 / r
         } else {
