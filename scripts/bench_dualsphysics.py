@@ -104,15 +104,13 @@ def peer_once(gencase: Path, dsph: Path, xml: Path, sim_time: float, threads: in
         )
         m = re.search(r"Particles of simulation \(initial\):\s*([\d,]+)", r.out)
         particles = int(m.group(1).replace(",", "")) if m else 0
-        # The PART table's row: part, part time, total steps, steps, particles, ...
+        # The PART table's rows: part number (00001), part time, total steps, steps,
+        # particles, ...
         steps = 0
         for line in r.out.splitlines():
             cols = line.split()
-            if len(cols) > 4 and re.fullmatch(r"Part_\d+", cols[0]):
-                try:
-                    steps = int(cols[2].replace(",", ""))
-                except ValueError:
-                    pass
+            if len(cols) > 4 and re.fullmatch(r"\d{5}", cols[0]):
+                steps = int(cols[2].replace(",", ""))
         return Peer(g, r, particles, steps)
 
 

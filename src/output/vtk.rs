@@ -5,22 +5,46 @@
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};
 
-use base64::Engine;
 use quick_xml::events::{BytesDecl, BytesEnd, BytesStart, BytesText, Event};
 use quick_xml::Writer;
 
 use crate::case::Field;
 use crate::particles::Particles;
 
-fn encode(bytes: &[u8]) -> String {
-    let mut block = Vec::with_capacity(8 + bytes.len());
-    block.extend_from_slice(&(bytes.len() as u64).to_le_bytes());
-    block.extend_from_slice(bytes);
-    base64::engine::general_purpose::STANDARD.encode(block)
-}
-
 pub(crate) fn f64_bytes(v: impl Iterator<Item = f64>) -> Vec<u8> {
     v.flat_map(f64::to_le_bytes).collect()
+}
+
+/// A `DataArray` of `len` bytes in the inline `binary` format (base64 of the UInt64 length
+/// and the bytes), its bytes written by `body` straight through the encoder into the file:
+/// no copy of the array is held (a 257k-particle file held about 20 MB of them at once).
+pub(crate) fn data_array_with<W: Write>(
+    w: &mut Writer<W>,
+    name: &str,
+    ty: &str,
+    components: usize,
+    len: usize,
+    body: impl FnOnce(&mut dyn Write) -> io::Result<()>,
+) -> io::Result<()> {
+    let mut start = BytesStart::new("DataArray");
+    start.push_attribute(("type", ty));
+    start.push_attribute(("Name", name));
+    start.push_attribute(("NumberOfComponents", components.to_string().as_str()));
+    start.push_attribute(("format", "binary"));
+    w.write_event(Event::Start(start))?;
+    {
+        let mut enc = base64::write::EncoderWriter::new(
+            io::BufWriter::with_capacity(1 << 16, w.get_mut()),
+            &base64::engine::general_purpose::STANDARD,
+        );
+        enc.write_all(&(len as u64).to_le_bytes())?;
+        body(&mut enc)?;
+        enc.finish()?.flush()?;
+    }
+    // An empty text event: the end tag follows the data on its line, as after inline text.
+    w.write_event(Event::Text(BytesText::new("")))?;
+    w.write_event(Event::End(BytesEnd::new("DataArray")))?;
+    Ok(())
 }
 
 pub(crate) fn data_array<W: Write>(
@@ -30,15 +54,24 @@ pub(crate) fn data_array<W: Write>(
     components: usize,
     bytes: &[u8],
 ) -> io::Result<()> {
-    let mut start = BytesStart::new("DataArray");
-    start.push_attribute(("type", ty));
-    start.push_attribute(("Name", name));
-    start.push_attribute(("NumberOfComponents", components.to_string().as_str()));
-    start.push_attribute(("format", "binary"));
-    w.write_event(Event::Start(start))?;
-    w.write_event(Event::Text(BytesText::new(&encode(bytes))))?;
-    w.write_event(Event::End(BytesEnd::new("DataArray")))?;
-    Ok(())
+    data_array_with(w, name, ty, components, bytes.len(), |o| o.write_all(bytes))
+}
+
+/// [`data_array_with`] over values of `N` bytes each.
+fn values_array<W: Write, const N: usize>(
+    w: &mut Writer<W>,
+    name: &str,
+    ty: &str,
+    components: usize,
+    count: usize,
+    values: impl Iterator<Item = [u8; N]>,
+) -> io::Result<()> {
+    data_array_with(w, name, ty, components, count * N, |o| {
+        for v in values {
+            o.write_all(&v)?;
+        }
+        Ok(())
+    })
 }
 
 /// Writes the particles (positions, `phase`, `id` and the requested fields) to `path`.
@@ -60,17 +93,23 @@ pub fn write_vtu(path: &Path, parts: &Particles, fields: &[Field]) -> io::Result
         w.write_event(Event::Start(piece))?;
 
         w.write_event(Event::Start(BytesStart::new("Points")))?;
-        let pts = f64_bytes((0..n).flat_map(|i| parts.position(i)));
-        data_array(&mut w, "Points", "Float64", 3, &pts)?;
+        let le = f64::to_le_bytes;
+        values_array(
+            &mut w,
+            "Points",
+            "Float64",
+            3,
+            3 * n,
+            (0..n).flat_map(|i| parts.position(i)).map(le),
+        )?;
         w.write_event(Event::End(BytesEnd::new("Points")))?;
 
         w.write_event(Event::Start(BytesStart::new("Cells")))?;
-        let conn: Vec<u8> = (0..n as i64).flat_map(i64::to_le_bytes).collect();
-        data_array(&mut w, "connectivity", "Int64", 1, &conn)?;
-        let offs: Vec<u8> = (1..=n as i64).flat_map(i64::to_le_bytes).collect();
-        data_array(&mut w, "offsets", "Int64", 1, &offs)?;
-        let types = vec![1u8; n]; // VTK_VERTEX
-        data_array(&mut w, "types", "UInt8", 1, &types)?;
+        let ints = |r: std::ops::Range<i64>| r.map(i64::to_le_bytes);
+        values_array(&mut w, "connectivity", "Int64", 1, n, ints(0..n as i64))?;
+        values_array(&mut w, "offsets", "Int64", 1, n, ints(1..n as i64 + 1))?;
+        // VTK_VERTEX
+        values_array(&mut w, "types", "UInt8", 1, n, std::iter::repeat_n([1u8], n))?;
         w.write_event(Event::End(BytesEnd::new("Cells")))?;
 
         let mut pd = BytesStart::new("PointData");
@@ -78,14 +117,10 @@ pub fn write_vtu(path: &Path, parts: &Particles, fields: &[Field]) -> io::Result
             pd.push_attribute(("Scalars", f.name()));
         }
         w.write_event(Event::Start(pd))?;
-        let phase: Vec<u8> = parts
-            .phase
-            .iter()
-            .flat_map(|&p| (p as i32).to_le_bytes())
-            .collect();
-        data_array(&mut w, "phase", "Int32", 1, &phase)?;
-        let id: Vec<u8> = parts.id.iter().flat_map(|&p| p.to_le_bytes()).collect();
-        data_array(&mut w, "id", "UInt32", 1, &id)?;
+        let phase = parts.phase.iter().map(|&p| (p as i32).to_le_bytes());
+        values_array(&mut w, "phase", "Int32", 1, n, phase)?;
+        let id = parts.id.iter().map(|&p| p.to_le_bytes());
+        values_array(&mut w, "id", "UInt32", 1, n, id)?;
         for f in fields {
             let values: &[f64] = match f {
                 Field::Temperature => &parts.temp,
@@ -96,18 +131,12 @@ pub fn write_vtu(path: &Path, parts: &Particles, fields: &[Field]) -> io::Result
                 Field::HeatCap => &parts.heat_cap,
                 Field::Pressure => &parts.pressure,
                 Field::Velocity => {
-                    let v = f64_bytes((0..n).flat_map(|i| parts.velocity(i)));
-                    data_array(&mut w, f.name(), "Float64", 3, &v)?;
+                    let v = (0..n).flat_map(|i| parts.velocity(i)).map(le);
+                    values_array(&mut w, f.name(), "Float64", 3, 3 * n, v)?;
                     continue;
                 }
             };
-            data_array(
-                &mut w,
-                f.name(),
-                "Float64",
-                1,
-                &f64_bytes(values.iter().copied()),
-            )?;
+            values_array(&mut w, f.name(), "Float64", 1, n, values.iter().map(|&v| le(v)))?;
         }
         w.write_event(Event::End(BytesEnd::new("PointData")))?;
         w.write_event(Event::End(BytesEnd::new("Piece")))?;
