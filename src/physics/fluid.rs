@@ -39,10 +39,9 @@ pub struct WallState {
     pub viscosity: Vec<f64>,
     /// Whether each particle is fluid (the force pass selects a wall's viscosity by it).
     pub fluid: Vec<bool>,
-    /// The fluid's fields the wall sums read, and the walls' the wall guard reads,
-    /// gathered (kept to reuse their buffers).
+    /// The fluid's fields the wall sums read, then the walls' the wall guard reads, gathered
+    /// (one buffer for both, refilled by each pass: the two never overlap in a step).
     gathered: Gathered,
-    walls: Gathered,
 }
 
 /// Rigid-body kinematics of moving wall particles (zero for fixed walls and fluid), in the
@@ -1017,10 +1016,10 @@ impl Fluid {
         let runs = cells.runs_exact();
         if runs {
             state
-                .walls
+                .gathered
                 .gather(p, |j| !self.is_fluid(p.phase[j]), |j| (p.volume(j), 0.0));
         }
-        let walls = &state.walls;
+        let walls = &state.gathered;
         let r2max = cells.radius() * cells.radius();
         let fixes: Vec<(usize, [f64; 3])> = (0..p.len())
             .into_par_iter()
