@@ -109,7 +109,14 @@ pub fn write_vtu(path: &Path, parts: &Particles, fields: &[Field]) -> io::Result
         values_array(&mut w, "connectivity", "Int64", 1, n, ints(0..n as i64))?;
         values_array(&mut w, "offsets", "Int64", 1, n, ints(1..n as i64 + 1))?;
         // VTK_VERTEX
-        values_array(&mut w, "types", "UInt8", 1, n, std::iter::repeat_n([1u8], n))?;
+        values_array(
+            &mut w,
+            "types",
+            "UInt8",
+            1,
+            n,
+            std::iter::repeat_n([1u8], n),
+        )?;
         w.write_event(Event::End(BytesEnd::new("Cells")))?;
 
         let mut pd = BytesStart::new("PointData");
@@ -136,7 +143,14 @@ pub fn write_vtu(path: &Path, parts: &Particles, fields: &[Field]) -> io::Result
                     continue;
                 }
             };
-            values_array(&mut w, f.name(), "Float64", 1, n, values.iter().map(|&v| le(v)))?;
+            values_array(
+                &mut w,
+                f.name(),
+                "Float64",
+                1,
+                n,
+                values.iter().map(|&v| le(v)),
+            )?;
         }
         w.write_event(Event::End(BytesEnd::new("PointData")))?;
         w.write_event(Event::End(BytesEnd::new("Piece")))?;
