@@ -206,18 +206,20 @@ fn face_curvatures(
     faces: &[Option<([f64; 3], f64)>],
 ) -> Vec<f64> {
     use nalgebra::Matrix3;
-    let raw: Vec<f64> = (0..parts.len())
+    // `None` at a corner or edge of the face (a neighbour's normal more than 45 degrees from
+    // the particle's): the face is not smoothly curved there, and the expansion does not hold.
+    let raw: Vec<Option<f64>> = (0..parts.len())
         .into_par_iter()
         .map(|i| {
-            let Some((ni, _)) = faces[i] else {
-                return 0.0;
-            };
+            let (ni, _) = faces[i]?;
             let (mut g, mut m) = (Matrix3::<f64>::zeros(), Matrix3::<f64>::zeros());
+            let mut smooth = true;
             cells.for_each_neighbour(parts, i, |j, r, r2| {
                 let Some((nj, _)) = faces[j] else { return };
                 if r2 == 0.0 {
                     return;
                 }
+                smooth &= ni[0] * nj[0] + ni[1] * nj[1] + ni[2] * nj[2] > SMOOTH_FACE;
                 // grad_i W_ij = r dW/dr / |r| with r = x_i - x_j.
                 let f = parts.volume(j) * kernel.dw_dr_over_r(r2.sqrt());
                 for a in 0..dim {
@@ -230,27 +232,28 @@ fn face_curvatures(
             if dim == 2 {
                 m[(2, 2)] = 1.0;
             }
-            m.try_inverse().map_or(0.0, |inv| (g * inv).trace())
+            smooth.then(|| m.try_inverse().map_or(0.0, |inv| (g * inv).trace()))
         })
         .collect();
     (0..parts.len())
         .into_par_iter()
         .map(|i| {
-            if faces[i].is_none() {
-                return 0.0;
-            }
-            let (mut w, mut wd) = (kernel.w(0.0), kernel.w(0.0) * raw[i]);
+            let Some(own) = raw[i] else { return 0.0 };
+            let (mut w, mut wd) = (kernel.w(0.0), kernel.w(0.0) * own);
             cells.for_each_neighbour(parts, i, |j, _, r2| {
-                if r2 > 0.0 && faces[j].is_some() {
+                if let (true, Some(d)) = (r2 > 0.0, raw[j]) {
                     let k = kernel.w(r2.sqrt());
                     w += k;
-                    wd += k * raw[j];
+                    wd += k * d;
                 }
             });
             wd / w
         })
         .collect()
 }
+
+/// Face normals closer than this (cosine, 45 degrees) count as one smoothly curved face.
+const SMOOTH_FACE: f64 = std::f64::consts::FRAC_1_SQRT_2;
 
 /// For the pair of `i` and `j` when one (`e`) evolves next to held particles and the other is
 /// held: `e` and the factor on its own material's pair coefficient. The held particle's
