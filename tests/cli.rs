@@ -459,6 +459,21 @@ fn limits_come_from_the_environment_and_bad_arguments_are_refused() {
     let err =
         stderr_of_failure(tool().args(["--threads", "100000", "check", "examples/slab.toml"]));
     assert!(err.contains("100000") && err.contains("1..=1024"), "{err}");
+    // A power iteration that would never end is refused before it starts.
+    let err = stderr_of_failure(tool().args([
+        "check",
+        "--stability-iterations",
+        "18446744073709551615",
+        "examples/slab.toml",
+    ]));
+    assert!(err.contains("--stability-iterations"), "{err}");
+    let err = stderr_of_failure(tool().args([
+        "check",
+        "--stability-iterations",
+        "100001",
+        "examples/slab.toml",
+    ]));
+    assert!(err.contains("0..=100000"), "{err}");
 }
 
 #[test]

@@ -92,10 +92,10 @@ enum Command {
     /// Validate a case and print particle counts, time step and memory estimate.
     Check {
         case: PathBuf,
-        /// Power iterations for the measured stability limit (0 to skip; default 200 for a
-        /// case at rest, 0 for a moving one, whose pair list it would build).
-        #[arg(long)]
-        stability_iterations: Option<usize>,
+        /// Power iterations for the measured stability limit, 0 to 100000 (0 to skip; default
+        /// 200 for a case at rest, 0 for a moving one, whose pair list it would build).
+        #[arg(long, value_parser = clap::value_parser!(u32).range(0..=100_000))]
+        stability_iterations: Option<u32>,
         /// A moving case with thermal acceleration: also run it for this much of the flow's
         /// own time [s] and measure each evolving wall's conductance (its heat over its excess
         /// above the feed) for tau_s, instead of only bounding it.
@@ -208,7 +208,7 @@ fn main() -> ExitCode {
 
 type Result<T> = std::result::Result<T, Box<dyn std::error::Error + Send + Sync>>;
 
-fn check(path: &Path, iterations: Option<usize>, probe: Option<f64>) -> Result<()> {
+fn check(path: &Path, iterations: Option<u32>, probe: Option<f64>) -> Result<()> {
     if let Some(span) = probe.filter(|s| !(s.is_finite() && *s > 0.0)) {
         return Err(format!(
             "--probe {span}: expected a positive, finite span of the flow's own time [s]"
@@ -352,7 +352,8 @@ fn check(path: &Path, iterations: Option<usize>, probe: Option<f64>) -> Result<(
             pos,
             pos / info.diffusion_time
         );
-        let iterations = iterations.unwrap_or(if solver.is_moving() { 0 } else { 200 });
+        let iterations =
+            iterations.map_or(if solver.is_moving() { 0 } else { 200 }, |n| n as usize);
         if iterations == 0 && solver.is_moving() {
             say!(
                 "  measured stability limit: not measured (a moving case keeps no pair list; \
