@@ -369,17 +369,18 @@ struct HalfSpaceColour {
 impl HalfSpaceColour {
     fn new(kernel: &(impl Kernel + ?Sized), dx: f64, dim: usize) -> Self {
         let support = kernel.support();
-        // The kernel's weight over the plane at height z: 3D int_{|z|}^{s} W(r) 2 pi r dr
-        // (rings r^2 = z^2 + rho^2), 2D 2 int_0^{u} W(sqrt(z^2 + u^2)) du; midpoint rules.
+        // The kernel over the plane at height z, weighted by `f` of the squared lateral
+        // distance rho^2: 3D int_{|z|}^{s} W(r) f(r^2 - z^2) 2 pi r dr (rings r^2 = z^2 +
+        // rho^2), 2D 2 int_0^{u} W(sqrt(z^2 + u^2)) f(u^2) du; midpoint rules.
         let n_r = 1000;
-        let slab = |z: f64| -> f64 {
+        let over_plane = |z: f64, f: &dyn Fn(f64) -> f64| -> f64 {
             let z = z.abs();
             if dim == 3 {
                 let dr = (support - z) / n_r as f64;
                 (0..n_r)
                     .map(|k| {
                         let r = z + (k as f64 + 0.5) * dr;
-                        kernel.w(r) * 2.0 * std::f64::consts::PI * r * dr
+                        kernel.w(r) * f(r * r - z * z) * 2.0 * std::f64::consts::PI * r * dr
                     })
                     .sum()
             } else {
@@ -387,11 +388,12 @@ impl HalfSpaceColour {
                 (0..n_r)
                     .map(|k| {
                         let u = (k as f64 + 0.5) * du;
-                        2.0 * kernel.w((z * z + u * u).sqrt()) * du
+                        2.0 * kernel.w((z * z + u * u).sqrt()) * f(u * u) * du
                     })
                     .sum()
             }
         };
+        let slab = |z: f64| over_plane(z, &|_| 1.0);
         // chi(d) = 1/2 + int_0^d slab(z) dz (the slab profile integrates to 1).
         let n = 1000;
         let h = support / n as f64;
@@ -423,22 +425,9 @@ impl HalfSpaceColour {
                 a.1 + (b.1 - a.1) * (d - a.0) / (b.0 - a.0)
             };
         }
-        let moment = |z: f64| -> f64 {
-            let u_max = (support * support - z * z).max(0.0).sqrt();
-            let du = u_max / n_r as f64;
-            (0..n_r)
-                .map(|k| {
-                    let u = (k as f64 + 0.5) * du;
-                    let w = kernel.w((z * z + u * u).sqrt()) * u * u * du;
-                    if dim == 3 {
-                        w * 2.0 * std::f64::consts::PI * u
-                    } else {
-                        2.0 * w
-                    }
-                })
-                .sum()
-        };
-        let bend = (0..=n).map(|m| moment(m as f64 * h)).collect();
+        let bend = (0..=n)
+            .map(|m| over_plane(m as f64 * h, &|rho2| rho2))
+            .collect();
         HalfSpaceColour {
             support,
             table,
