@@ -179,6 +179,203 @@ fn closest_on_segment(p: [f64; 3], a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     std::array::from_fn(|k| a[k] + u * (b[k] - a[k]))
 }
 
+/// A mesh sampled for spreading: points about `spacing` apart with their areas and triangles,
+/// hashed in cells of the spreading radius, the triangles' normals, and each edge's two
+/// triangles.
+struct Sampled<'a> {
+    mesh: &'a crate::geometry::stl::Mesh,
+    normal: Vec<[f64; 3]>,
+    samples: Vec<([f64; 3], f64, u32)>,
+    grid: rustc_hash::FxHashMap<[i64; 3], Vec<u32>>,
+    edges: rustc_hash::FxHashMap<(u32, u32), [u32; 2]>,
+    radius: f64,
+}
+
+impl<'a> Sampled<'a> {
+    fn new(mesh: &'a crate::geometry::stl::Mesh, radius: f64, spacing: f64) -> Self {
+        let normal = (0..mesh.triangles.len())
+            .map(|t| mesh.triangle(t).2)
+            .collect();
+        let mut samples = Vec::new();
+        let mut buf = Vec::new();
+        for (t, tri) in mesh.triangles.iter().enumerate() {
+            buf.clear();
+            sample_triangle(tri.map(|v| mesh.vertices[v as usize]), spacing, &mut buf);
+            samples.extend(buf.iter().map(|&(p, a)| (p, a, t as u32)));
+        }
+        let mut s = Sampled {
+            mesh,
+            normal,
+            samples,
+            grid: Default::default(),
+            edges: Default::default(),
+            radius,
+        };
+        for (k, p) in s.samples.iter().enumerate() {
+            s.grid.entry(s.cell(p.0)).or_default().push(k as u32);
+        }
+        // A closed mesh: two triangles an edge.
+        for (t, tri) in mesh.triangles.iter().enumerate() {
+            for e in 0..3 {
+                let (a, b) = (tri[e], tri[(e + 1) % 3]);
+                s.edges
+                    .entry((a.min(b), a.max(b)))
+                    .and_modify(|p| p[1] = t as u32)
+                    .or_insert([t as u32, u32::MAX]);
+            }
+        }
+        s
+    }
+
+    fn cell(&self, p: [f64; 3]) -> [i64; 3] {
+        p.map(|x| (x / self.radius).floor() as i64)
+    }
+
+    /// Calls `f` with the samples within `reach` cells of `p`'s.
+    fn around(&self, p: [f64; 3], reach: i64, mut f: impl FnMut(&([f64; 3], f64, u32))) {
+        let home = self.cell(p);
+        for dz in -reach..=reach {
+            for dy in -reach..=reach {
+                for dx in -reach..=reach {
+                    if let Some(list) = self.grid.get(&[home[0] + dx, home[1] + dy, home[2] + dz]) {
+                        list.iter().for_each(|&k| f(&self.samples[k as usize]));
+                    }
+                }
+            }
+        }
+    }
+
+    /// The spreading weight at squared distance `d2`: `(1 - d2 / R^2)^3` within the radius.
+    fn kernel(&self, d2: f64) -> f64 {
+        let x = 1.0 - d2 / (self.radius * self.radius);
+        if x > 0.0 {
+            x * x * x
+        } else {
+            0.0
+        }
+    }
+
+    /// The faces within the radius of `x`: its near triangles, nearest first, grouped by
+    /// normal, each face seeded (and its normal set) by its nearest; at most [`MAX_SIDES`],
+    /// the rest joining the face whose normal they are closest to.
+    fn faces_near(&self, x: [f64; 3]) -> Vec<([f64; 3], Vec<u32>)> {
+        let r2 = self.radius * self.radius;
+        let mut near: Vec<(u32, f64)> = Vec::new();
+        self.around(x, 1, |&(p, _, t)| {
+            let d2 = dist2(p, x);
+            if d2 < r2 {
+                match near.iter_mut().find(|e| e.0 == t) {
+                    Some(e) => e.1 = e.1.min(d2),
+                    None => near.push((t, d2)),
+                }
+            }
+        });
+        near.sort_by(|a, b| a.1.total_cmp(&b.1));
+        let mut faces: Vec<([f64; 3], Vec<u32>)> = Vec::new();
+        for &(t, _) in &near {
+            let n = self.normal[t as usize];
+            let full = faces.len() >= MAX_SIDES;
+            match faces.iter_mut().find(|f| dot(f.0, n) > SAME_FACE) {
+                Some(f) => f.1.push(t),
+                None if !full => faces.push((n, vec![t])),
+                None => {
+                    let best = (0..faces.len())
+                        .max_by(|&a, &b| dot(faces[a].0, n).total_cmp(&dot(faces[b].0, n)))
+                        .expect("a face");
+                    faces[best].1.push(t);
+                }
+            }
+        }
+        faces
+    }
+
+    /// `c` and its mirror images across the face's nearest edges within the radius (where
+    /// the face of normal `n` and triangles `tris` meets another at an angle, or ends): the
+    /// nearest, and the nearest not parallel to it (a corner: then also the image across
+    /// both). The part of a spread beyond an edge folds back onto the face, so a uniform flux
+    /// stays uniform up to its edges and corners.
+    fn images(&self, c: [f64; 3], n: [f64; 3], tris: &[u32]) -> Vec<[f64; 3]> {
+        let mesh = self.mesh;
+        let mut lines: Vec<(f64, [f64; 3], [f64; 3])> = Vec::new();
+        for &t in tris {
+            let tri = mesh.triangles[t as usize];
+            for e in 0..3 {
+                let (a, b) = (tri[e], tri[(e + 1) % 3]);
+                let pair = self.edges[&(a.min(b), a.max(b))];
+                let other = if pair[0] == t { pair[1] } else { pair[0] };
+                if other != u32::MAX && dot(self.normal[other as usize], n) > SAME_FACE {
+                    continue;
+                }
+                let (pa, pb) = (mesh.vertices[a as usize], mesh.vertices[b as usize]);
+                let d2 = dist2(c, closest_on_segment(c, pa, pb));
+                if d2 < self.radius * self.radius {
+                    lines.push((d2, pa, pb));
+                }
+            }
+        }
+        lines.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut images = vec![c];
+        if let Some(&(_, a1, b1)) = lines.first() {
+            images.push(reflect(c, a1, b1));
+            let along = |a: [f64; 3], b: [f64; 3]| {
+                let d: [f64; 3] = std::array::from_fn(|k| b[k] - a[k]);
+                let l = dot(d, d).sqrt();
+                d.map(|x| x / l)
+            };
+            let u1 = along(a1, b1);
+            if let Some(&(_, a2, b2)) = lines
+                .iter()
+                .find(|l| dot(along(l.1, l.2), u1).abs() < SAME_FACE)
+            {
+                images.push(reflect(c, a2, b2));
+                images.push(reflect(images[1], a2, b2));
+            }
+        }
+        images
+    }
+
+    /// The spread of a particle at `x` over the face of normal `n` and triangles `tris`:
+    /// around its closest point on the face and that point's [`Self::images`], over the
+    /// face's samples, shares summing to one.
+    fn spread(&self, x: [f64; 3], n: [f64; 3], tris: &[u32]) -> Side {
+        let c = tris
+            .iter()
+            .map(|&t| self.mesh.closest_on(t as usize, x))
+            .min_by(|a, b| dist2(*a, x).total_cmp(&dist2(*b, x)))
+            .expect("a triangle");
+        let images = self.images(c, n, tris);
+        let mut w: Vec<(u32, f64)> = Vec::new();
+        self.around(c, 2, |&(p, a, t)| {
+            if dot(self.normal[t as usize], n) <= SAME_FACE {
+                return;
+            }
+            let add: f64 = images.iter().map(|&m| self.kernel(dist2(p, m))).sum();
+            if add <= 0.0 {
+                return;
+            }
+            match w.iter_mut().find(|e| e.0 == t) {
+                Some(e) => e.1 += a * add,
+                None => w.push((t, a * add)),
+            }
+        });
+        let total: f64 = w.iter().map(|e| e.1).sum();
+        // Shares below 1e-6 are dropped; the rest renormalised to sum to one.
+        w.retain(|e| e.1 > 1e-6 * total);
+        let total: f64 = w.iter().map(|e| e.1).sum();
+        if w.is_empty() || total <= 0.0 {
+            return Side::whole(tris[0], n);
+        }
+        for e in &mut w {
+            e.1 /= total;
+        }
+        w.sort_by_key(|e| e.0);
+        Side {
+            normal: n,
+            shares: w,
+        }
+    }
+}
+
 /// Points on triangle `(a, b, c)` about `s` apart, each with its share of the area (the
 /// shares sum to the area exactly): rows parallel to the longest edge, each row's points
 /// evenly spread over its width.
@@ -230,172 +427,20 @@ impl SurfaceMap {
         let mesh = &output.mesh;
         let nt = mesh.triangles.len();
         let area: Vec<f64> = (0..nt).map(|t| mesh.triangle(t).0).collect();
-        let normal: Vec<[f64; 3]> = (0..nt).map(|t| mesh.triangle(t).2).collect();
-        // Samples of the surface, hashed in cells of the spreading radius.
-        let mut samples: Vec<([f64; 3], f64, u32)> = Vec::new();
-        let mut buf = Vec::new();
-        for (t, tri) in mesh.triangles.iter().enumerate() {
-            buf.clear();
-            sample_triangle(tri.map(|v| mesh.vertices[v as usize]), spacing, &mut buf);
-            samples.extend(buf.iter().map(|&(p, a)| (p, a, t as u32)));
-        }
-        let cell = |p: [f64; 3]| p.map(|x| (x / radius).floor() as i64);
-        let mut grid: rustc_hash::FxHashMap<[i64; 3], Vec<u32>> = Default::default();
-        for (k, s) in samples.iter().enumerate() {
-            grid.entry(cell(s.0)).or_default().push(k as u32);
-        }
-        // The samples within `reach` cells of `p`'s.
-        let around = |p: [f64; 3], reach: i64, f: &mut dyn FnMut(usize)| {
-            let home = cell(p);
-            for dz in -reach..=reach {
-                for dy in -reach..=reach {
-                    for dx in -reach..=reach {
-                        if let Some(list) = grid.get(&[home[0] + dx, home[1] + dy, home[2] + dz]) {
-                            list.iter().for_each(|&k| f(k as usize));
-                        }
-                    }
-                }
-            }
-        };
-        // Each edge's two triangles (a closed mesh: two per edge).
-        let mut edges: rustc_hash::FxHashMap<(u32, u32), [u32; 2]> = Default::default();
-        for (t, tri) in mesh.triangles.iter().enumerate() {
-            for e in 0..3 {
-                let (a, b) = (tri[e], tri[(e + 1) % 3]);
-                edges
-                    .entry((a.min(b), a.max(b)))
-                    .and_modify(|p| p[1] = t as u32)
-                    .or_insert([t as u32, u32::MAX]);
-            }
-        }
-        let r2 = radius * radius;
-        let kernel = |d2: f64| {
-            let x = 1.0 - d2 / r2;
-            if x > 0.0 {
-                x * x * x
-            } else {
-                0.0
-            }
-        };
+        let surface = Sampled::new(mesh, radius, spacing);
         let entries: Vec<(u32, Vec<Side>)> = members
             .par_iter()
             .map(|&(id, x)| {
-                // The triangles within the radius of the particle, nearest first.
-                let mut near: Vec<(u32, f64)> = Vec::new();
-                around(x, 1, &mut |k| {
-                    let (p, _, t) = samples[k];
-                    let d2: f64 = (0..3).map(|m| (p[m] - x[m]).powi(2)).sum();
-                    if d2 < r2 {
-                        match near.iter_mut().find(|e| e.0 == t) {
-                            Some(e) => e.1 = e.1.min(d2),
-                            None => near.push((t, d2)),
-                        }
-                    }
-                });
-                if near.is_empty() {
+                let faces = surface.faces_near(x);
+                if faces.is_empty() {
                     // Deeper than the radius (it exchanges with no other phase): all to the
                     // closest triangle.
                     let (t, _) = mesh.closest(x);
-                    return (id, vec![Side::whole(t as u32, normal[t])]);
-                }
-                near.sort_by(|a, b| a.1.total_cmp(&b.1));
-                // Faces: the near triangles grouped by normal, each seeded by its nearest.
-                let mut faces: Vec<([f64; 3], Vec<u32>)> = Vec::new();
-                for &(t, _) in &near {
-                    let n = normal[t as usize];
-                    let full = faces.len() >= MAX_SIDES;
-                    match faces.iter_mut().find(|f| dot(f.0, n) > SAME_FACE) {
-                        Some(f) => f.1.push(t),
-                        None if !full => faces.push((n, vec![t])),
-                        None => {
-                            let best = (0..faces.len())
-                                .max_by(|&a, &b| dot(faces[a].0, n).total_cmp(&dot(faces[b].0, n)))
-                                .expect("a face");
-                            faces[best].1.push(t);
-                        }
-                    }
+                    return (id, vec![Side::whole(t as u32, surface.normal[t])]);
                 }
                 let sides = faces
                     .into_iter()
-                    .map(|(n, tris)| {
-                        // The particle's closest point on this face, and its mirror images
-                        // across the face's nearest edges within the radius (where the face
-                        // meets another at an angle, or ends), the nearest and the nearest not
-                        // parallel to it (a corner: then also the image across both): the
-                        // part of the spread beyond an edge folds back onto the face, so a
-                        // uniform flux stays uniform up to its edges and corners.
-                        let c = tris
-                            .iter()
-                            .map(|&t| mesh.closest_on(t as usize, x))
-                            .min_by(|a, b| dist2(*a, x).total_cmp(&dist2(*b, x)))
-                            .expect("a triangle");
-                        let mut lines: Vec<(f64, [f64; 3], [f64; 3])> = Vec::new();
-                        for &t in &tris {
-                            let tri = mesh.triangles[t as usize];
-                            for e in 0..3 {
-                                let (a, b) = (tri[e], tri[(e + 1) % 3]);
-                                let pair = edges[&(a.min(b), a.max(b))];
-                                let other = if pair[0] == t { pair[1] } else { pair[0] };
-                                if other != u32::MAX && dot(normal[other as usize], n) > SAME_FACE {
-                                    continue;
-                                }
-                                let (pa, pb) =
-                                    (mesh.vertices[a as usize], mesh.vertices[b as usize]);
-                                let d2 = dist2(c, closest_on_segment(c, pa, pb));
-                                if d2 < r2 {
-                                    lines.push((d2, pa, pb));
-                                }
-                            }
-                        }
-                        lines.sort_by(|a, b| a.0.total_cmp(&b.0));
-                        let mut images = vec![c];
-                        if let Some(&(_, a1, b1)) = lines.first() {
-                            images.push(reflect(c, a1, b1));
-                            let along = |a: [f64; 3], b: [f64; 3]| {
-                                let d: [f64; 3] = std::array::from_fn(|k| b[k] - a[k]);
-                                let l = dot(d, d).sqrt();
-                                d.map(|x| x / l)
-                            };
-                            let u1 = along(a1, b1);
-                            if let Some(&(_, a2, b2)) = lines
-                                .iter()
-                                .find(|l| dot(along(l.1, l.2), u1).abs() < SAME_FACE)
-                            {
-                                images.push(reflect(c, a2, b2));
-                                images.push(reflect(images[1], a2, b2));
-                            }
-                        }
-                        let mut w: Vec<(u32, f64)> = Vec::new();
-                        around(c, 2, &mut |k| {
-                            let (p, a, t) = samples[k];
-                            if dot(normal[t as usize], n) <= SAME_FACE {
-                                return;
-                            }
-                            let add: f64 = images.iter().map(|&m| kernel(dist2(p, m))).sum();
-                            if add <= 0.0 {
-                                return;
-                            }
-                            match w.iter_mut().find(|e| e.0 == t) {
-                                Some(e) => e.1 += a * add,
-                                None => w.push((t, a * add)),
-                            }
-                        });
-                        let total: f64 = w.iter().map(|e| e.1).sum();
-                        // Shares below 1e-6 are dropped; the rest renormalised to sum to one.
-                        w.retain(|e| e.1 > 1e-6 * total);
-                        let total: f64 = w.iter().map(|e| e.1).sum();
-                        if w.is_empty() || total <= 0.0 {
-                            return Side::whole(tris[0], n);
-                        }
-                        for e in &mut w {
-                            e.1 /= total;
-                        }
-                        w.sort_by_key(|e| e.0);
-                        Side {
-                            normal: n,
-                            shares: w,
-                        }
-                    })
+                    .map(|(n, tris)| surface.spread(x, n, &tris))
                     .collect();
                 (id, sides)
             })
