@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import math
 import os
 import platform
 import re
@@ -149,6 +150,10 @@ def main() -> None:
             sys.exit(f"{p}: no such file")
     if a.repeats < 1:
         sys.exit("--repeats: at least 1")
+    if not (math.isfinite(a.time) and a.time > 0):
+        sys.exit(f"--time {a.time}: expected a positive, finite simulated time [s]")
+    if any(t < 1 for t in a.threads):
+        sys.exit(f"--threads {a.threads}: each at least 1")
 
     print(
         f"# {datetime.date.today()}, {platform.node()}, {os.cpu_count()} cores, "
