@@ -640,8 +640,10 @@ fn thermal_couette_flow_reaches_the_linear_profiles() {
         100.0 * worst_t,
         100.0 * l2_u
     );
-    // The bar: 2 % for the temperature.
-    assert!(worst_t < 0.02, "{worst_t}");
+    // The bar: 2 % for the temperature. The held plates' surfaces sit where the
+    // geometry is (0.038 %; 0.34 % with the harmonic mean, whose surface lay beyond the
+    // first wall layer's pairs): a tenth of that bar holds with room.
+    assert!(worst_t < 0.002, "{worst_t}");
     assert!(l2_u < 0.03, "{l2_u}");
 }
 

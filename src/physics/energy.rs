@@ -152,44 +152,83 @@ impl FaceSums {
     }
 }
 
-/// Per particle, for an evolving particle next to held ones: the direction into its body away
-/// from them (unit) and its depth below the held surface [m]; `None` elsewhere.
-type HeldFaces = Vec<Option<([f64; 3], f64)>>;
+/// The evolving particles next to held ones, each with the direction into its body away from
+/// them (unit) and its depth below the held surface [m]: what the pairs between them and the
+/// held particles need to place the held surface where the geometry is (see
+/// [`held_face_factor`]). Kept for the particles of a face only, with a slot per particle.
+#[derive(Debug, Clone, Default)]
+pub struct HeldFaces {
+    /// Per particle, its entry in `face` plus one (0: none).
+    slot: Vec<u32>,
+    face: Vec<([f64; 3], f64)>,
+}
 
-/// [`HeldFaces`]: the [`FaceSums`] moment of the non-held neighbours points away from the
-/// held particles, and their colour gives the depth by the half-space profile, corrected for
-/// the face's curvature (see [`face_curvatures`]).
-#[allow(clippy::too_many_arguments)]
-fn held_faces_of(
-    parts: &Particles,
-    cells: &CellList,
-    kernel: &(impl Kernel + ?Sized),
-    eta2: f64,
-    scale: f64,
-    dx: f64,
-    dim: usize,
-) -> HeldFaces {
-    let profile = HalfSpaceColour::new(kernel, dx, dim);
-    let normals: Vec<Option<([f64; 3], f64)>> = (0..parts.len())
-        .into_par_iter()
-        .map(|i| {
-            if !parts.evolve[i] {
-                return None;
-            }
-            let f = FaceSums::of(parts, cells, kernel, eta2, scale, i, |j| parts.evolve[j]);
-            let norm = f.moment_norm();
-            (f.left_out && f.meets_face()).then(|| {
-                let m = f.moment;
-                ([m[0] / norm, m[1] / norm, m[2] / norm], f.colour)
+impl HeldFaces {
+    /// The faces at the particles' current positions, looked for among the evolving
+    /// particles `near` selects (all that could have a held neighbour; the rest get none);
+    /// `None` in a case whose particles all evolve or are all held.
+    ///
+    /// The [`FaceSums`] moment of the non-held neighbours points away from the held particles,
+    /// and their colour gives the depth by the half-space profile, corrected for the face's
+    /// curvature (see [`face_curvatures`]).
+    #[allow(clippy::too_many_arguments)]
+    pub fn build(
+        parts: &Particles,
+        cells: &CellList,
+        kernel: &(impl Kernel + ?Sized),
+        eta2: f64,
+        scale: f64,
+        profile: &HalfSpaceColour,
+        dim: usize,
+        near: impl Fn(usize) -> bool + Sync,
+    ) -> Option<Self> {
+        let mixed = parts.evolve.iter().any(|&e| e) && parts.evolve.iter().any(|&e| !e);
+        if !mixed {
+            return None;
+        }
+        let found: Vec<(u32, [f64; 3], f64)> = (0..parts.len())
+            .into_par_iter()
+            .filter(|&i| parts.evolve[i] && near(i))
+            .filter_map(|i| {
+                let f = FaceSums::of(parts, cells, kernel, eta2, scale, i, |j| parts.evolve[j]);
+                let norm = f.moment_norm();
+                (f.left_out && f.meets_face()).then(|| {
+                    let m = f.moment;
+                    (i as u32, [m[0] / norm, m[1] / norm, m[2] / norm], f.colour)
+                })
             })
-        })
-        .collect();
-    let bend = face_curvatures(parts, cells, kernel, dim, &normals);
-    normals
-        .into_par_iter()
-        .zip(bend)
-        .map(|(face, div)| face.map(|(n, chi)| (n, profile.depth_bent(chi, div, dim))))
-        .collect()
+            .collect();
+        let mut slot = vec![0u32; parts.len()];
+        for (k, f) in found.iter().enumerate() {
+            slot[f.0 as usize] = k as u32 + 1;
+        }
+        let normals: Vec<[f64; 3]> = found.iter().map(|f| f.1).collect();
+        let bend = face_curvatures(parts, cells, kernel, dim, &found, &slot, &normals);
+        let face = found
+            .into_par_iter()
+            .zip(bend)
+            .map(|((_, n, chi), div)| (n, profile.depth_bent(chi, div, dim)))
+            .collect();
+        Some(HeldFaces { slot, face })
+    }
+
+    /// Particle `i`'s face: the direction into its body and its depth.
+    #[inline]
+    pub fn get(&self, i: usize) -> Option<([f64; 3], f64)> {
+        match self.slot[i] {
+            0 => None,
+            k => Some(self.face[k as usize - 1]),
+        }
+    }
+
+    /// The particles of the faces.
+    pub fn len(&self) -> usize {
+        self.face.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.face.is_empty()
+    }
 }
 
 /// The divergence of the face normals (into the body) at each face particle, `-(k1 + k2)` of
@@ -203,19 +242,25 @@ fn face_curvatures(
     cells: &CellList,
     kernel: &(impl Kernel + ?Sized),
     dim: usize,
-    faces: &[Option<([f64; 3], f64)>],
+    found: &[(u32, [f64; 3], f64)],
+    slot: &[u32],
+    normals: &[[f64; 3]],
 ) -> Vec<f64> {
     use nalgebra::Matrix3;
+    let normal = |j: usize| match slot[j] {
+        0 => None,
+        k => Some(normals[k as usize - 1]),
+    };
     // `None` at a corner or edge of the face (a neighbour's normal more than 45 degrees from
     // the particle's): the face is not smoothly curved there, and the expansion does not hold.
-    let raw: Vec<Option<f64>> = (0..parts.len())
-        .into_par_iter()
-        .map(|i| {
-            let (ni, _) = faces[i]?;
+    let raw: Vec<Option<f64>> = found
+        .par_iter()
+        .map(|&(i, ni, _)| {
+            let i = i as usize;
             let (mut g, mut m) = (Matrix3::<f64>::zeros(), Matrix3::<f64>::zeros());
             let mut smooth = true;
             cells.for_each_neighbour(parts, i, |j, r, r2| {
-                let Some((nj, _)) = faces[j] else { return };
+                let Some(nj) = normal(j) else { return };
                 if r2 == 0.0 {
                     return;
                 }
@@ -235,13 +280,17 @@ fn face_curvatures(
             smooth.then(|| m.try_inverse().map_or(0.0, |inv| (g * inv).trace()))
         })
         .collect();
-    (0..parts.len())
-        .into_par_iter()
-        .map(|i| {
-            let Some(own) = raw[i] else { return 0.0 };
+    found
+        .par_iter()
+        .zip(&raw)
+        .map(|(&(i, _, _), own)| {
+            let Some(own) = *own else { return 0.0 };
             let (mut w, mut wd) = (kernel.w(0.0), kernel.w(0.0) * own);
-            cells.for_each_neighbour(parts, i, |j, _, r2| {
-                if let (true, Some(d)) = (r2 > 0.0, raw[j]) {
+            cells.for_each_neighbour(parts, i as usize, |j, _, r2| {
+                if r2 == 0.0 || slot[j] == 0 {
+                    return;
+                }
+                if let Some(d) = raw[slot[j] as usize - 1] {
                     let k = kernel.w(r2.sqrt());
                     w += k;
                     wd += k * d;
@@ -271,18 +320,33 @@ fn held_face_factor(
     j: usize,
     r: [f64; 3],
 ) -> Option<(usize, f64)> {
-    let (e, sign) = match (faces[i], faces[j]) {
-        (Some(_), _) if !parts.evolve[j] => (i, 1.0),
-        (_, Some(_)) if !parts.evolve[i] => (j, -1.0),
+    let (e, sign) = match (parts.evolve[i], parts.evolve[j]) {
+        (true, false) => (i, 1.0),
+        (false, true) => (j, -1.0),
         _ => return None,
     };
-    let (n, d) = faces[e]?;
+    let (n, d) = faces.get(e)?;
     if d <= 0.0 {
         return None;
     }
     // r = x_i - x_j: x_e - x_h is r for e = i, -r for e = j.
     let span = sign * (r[0] * n[0] + r[1] * n[1] + r[2] * n[2]);
     Some((e, (span / d).clamp(1.0, 8.0)))
+}
+
+/// The coefficient of a pair that [`held_face_factor`] places (`e` evolves, `factor` from it):
+/// `e`'s own material continued to the held surface (no wall material in series: the wall is
+/// held), the same bits in both rows.
+#[inline]
+fn held_pair_coefficient(
+    parts: &Particles,
+    e: usize,
+    h: usize,
+    pf: f64,
+    scale: f64,
+    factor: f64,
+) -> f64 {
+    2.0 * parts.volume(e) * parts.volume(h) * parts.heat_cond[e] * (-pf) * scale * factor
 }
 
 /// A particle near a phase's free face (no particle of any phase beyond it: the outside a
@@ -355,7 +419,7 @@ fn lattice_colour(kernel: &(impl Kernel + ?Sized), dx: f64, dim: usize, depth: f
 /// The colour `chi(d)` of a point at depth `d` inside a half-space filled at unit density
 /// (the fraction of the kernel's weight inside), tabulated from the kernel's radial profile,
 /// and its inverse.
-struct HalfSpaceColour {
+pub struct HalfSpaceColour {
     support: f64,
     /// chi at depths `k * support / (len - 1)` (1/2 to 1).
     table: Vec<f64>,
@@ -367,7 +431,7 @@ struct HalfSpaceColour {
 }
 
 impl HalfSpaceColour {
-    fn new(kernel: &(impl Kernel + ?Sized), dx: f64, dim: usize) -> Self {
+    pub fn new(kernel: &(impl Kernel + ?Sized), dx: f64, dim: usize) -> Self {
         let support = kernel.support();
         // The kernel over the plane at height z, weighted by `f` of the squared lateral
         // distance rho^2: 3D int_{|z|}^{s} W(r) f(r^2 - z^2) 2 pi r dr (rings r^2 = z^2 +
@@ -549,11 +613,10 @@ impl Conduction {
         held_faces: Option<(f64, usize)>,
     ) -> Self {
         let n = parts.len();
-        // Only where some particles are held and some evolve (a set-up pass otherwise saved).
-        let mixed = parts.evolve.iter().any(|&e| e) && parts.evolve.iter().any(|&e| !e);
-        let faces = held_faces
-            .filter(|_| mixed)
-            .map(|(dx, dim)| held_faces_of(parts, cells, kernel, eta2, scale, dx, dim));
+        let faces = held_faces.and_then(|(dx, dim)| {
+            let profile = HalfSpaceColour::new(kernel, dx, dim);
+            HeldFaces::build(parts, cells, kernel, eta2, scale, &profile, dim, |_| true)
+        });
         // Pass 1: row lengths, to size the CSR arrays exactly.
         let counts: Vec<usize> = (0..n)
             .into_par_iter()
@@ -597,15 +660,8 @@ impl Conduction {
                         .as_ref()
                         .and_then(|f| held_face_factor(parts, f, i, j, r))
                     {
-                        // The held side is the evolving one's material continued to the
-                        // surface (no wall material in series: the wall is held).
                         Some((e, f)) => {
-                            2.0 * parts.volume(i)
-                                * parts.volume(j)
-                                * parts.heat_cond[e]
-                                * (-factor)
-                                * scale
-                                * f
+                            held_pair_coefficient(parts, e, i + j - e, factor, scale, f)
                         }
                         None => pair_coefficient(parts, i, j, factor, scale),
                     };
@@ -1077,6 +1133,10 @@ pub struct MovingConduction<'a, K: Kernel + ?Sized> {
     /// Per phase, the factor on an evolving particle's heating rate: its heat capacity over
     /// it (thermal acceleration's `S` for evolving walls; 1 otherwise, or empty for all 1).
     pub speedup: &'a [f64],
+    /// The held faces at the current positions, when some particles are held and some
+    /// evolve: their pairs place the held surface where the geometry is, as
+    /// [`Conduction::build`]'s do (`None`: the harmonic mean everywhere).
+    pub faces: Option<&'a HeldFaces>,
 }
 
 impl<K: Kernel + ?Sized> MovingConduction<'_, K> {
@@ -1091,7 +1151,10 @@ impl<K: Kernel + ?Sized> MovingConduction<'_, K> {
             // A fixed particle with only its own phase around: nothing flows in or out.
             return (own, cross);
         }
-        if self.cells.runs_exact() {
+        // A held particle beside other phases, or an evolving one with a held face: pair by
+        // pair, as the pairs between them are placed by the face.
+        let near_held = self.faces.is_some_and(|f| !evolve || f.get(i).is_some());
+        if self.cells.runs_exact() && !near_held {
             let me = FlowParticle {
                 p: p.position(i),
                 temp: ti,
@@ -1107,13 +1170,12 @@ impl<K: Kernel + ?Sized> MovingConduction<'_, K> {
             };
             return flows_of(self.cells, self.kernel, p, &k, i, &me);
         }
-        self.cells.for_each_neighbour(p, i, |j, _, r2| {
+        self.cells.for_each_neighbour(p, i, |j, r, r2| {
             let same = p.phase[j] == phase;
             if same && !evolve {
                 return;
             }
-            let a = pair_coefficient(p, i, j, pair_factor(self.kernel, r2, self.eta2), self.scale);
-            let q = a * (p.temp[j] - ti);
+            let q = self.coefficient(i, j, r, r2) * (p.temp[j] - ti);
             if same {
                 own += q;
             } else {
@@ -1121,6 +1183,18 @@ impl<K: Kernel + ?Sized> MovingConduction<'_, K> {
             }
         });
         (own, cross)
+    }
+
+    /// `a_ij` of a pair the neighbour search met (`r = x_i - x_j`), as [`Conduction::build`]
+    /// stores it.
+    #[inline]
+    fn coefficient(&self, i: usize, j: usize, r: [f64; 3], r2: f64) -> f64 {
+        let p = self.parts;
+        let pf = pair_factor(self.kernel, r2, self.eta2);
+        match self.faces.and_then(|f| held_face_factor(p, f, i, j, r)) {
+            Some((e, f)) => held_pair_coefficient(p, e, i + j - e, pf, self.scale, f),
+            None => pair_coefficient(p, i, j, pf, self.scale),
+        }
     }
 
     /// Heat flowing into particle `i` from other phases [W], as [`Conduction::cross_flow`].
@@ -1140,7 +1214,7 @@ impl<K: Kernel + ?Sized> MovingConduction<'_, K> {
             if p.phase[j] == phase {
                 return;
             }
-            let a = pair_coefficient(p, i, j, pair_factor(self.kernel, r2, self.eta2), self.scale);
+            let a = self.coefficient(i, j, r, r2);
             // r = x_i - x_j.
             e.add(a, p.temp[j] - ti, [-r[0], -r[1], -r[2]]);
         });
@@ -1162,17 +1236,10 @@ impl<K: Kernel + ?Sized> MovingConduction<'_, K> {
             .filter(|&i| p.evolve[i])
             .map(|i| {
                 let mut s = 0.0;
-                self.cells.for_each_neighbour(p, i, |j, _, r2| {
-                    if !keep(i, j) {
-                        return;
+                self.cells.for_each_neighbour(p, i, |j, r, r2| {
+                    if keep(i, j) {
+                        s += self.coefficient(i, j, r, r2);
                     }
-                    s += pair_coefficient(
-                        p,
-                        i,
-                        j,
-                        pair_factor(self.kernel, r2, self.eta2),
-                        self.scale,
-                    );
                 });
                 s * (1.0 / p.capacity(i)) * self.speedup_of(p.phase[i])
             })
@@ -1250,11 +1317,23 @@ mod tests {
             c(&mut r, &mut x, &mut t);
             (r, x, t)
         };
-        for keep in [false, true] {
+        let profile = HalfSpaceColour::new(&k, 0.01, 2);
+        let mut cold_flow = [0.0; 2];
+        for (keep, placed) in [(false, false), (true, false), (false, true), (true, true)] {
             let mut cells = CellList::new(&case.domain, 2, k.support());
             cells.track_motion(keep);
             cells.sort(&mut parts);
-            let stored = Conduction::build(&parts, &cells, &k, eta2, 1.1, None);
+            let stored =
+                Conduction::build(&parts, &cells, &k, eta2, 1.1, placed.then_some((0.01, 2)));
+            // The moving sweep looks for faces only beside other phases: the same faces.
+            let faces = placed
+                .then(|| {
+                    HeldFaces::build(&parts, &cells, &k, eta2, 1.1, &profile, 2, |i| {
+                        cells.meets_other_phases(i)
+                    })
+                })
+                .flatten();
+            assert_eq!(faces.is_some(), placed);
             let moving = MovingConduction {
                 parts: &parts,
                 cells: &cells,
@@ -1262,7 +1341,13 @@ mod tests {
                 eta2,
                 scale: 1.1,
                 speedup: &[],
+                faces: faces.as_ref(),
             };
+            let cold = case.phase_index("cold").unwrap() as u16;
+            cold_flow[placed as usize] = (0..n)
+                .filter(|&i| parts.phase[i] == cold)
+                .map(|i| moving.cross_flow(i))
+                .sum();
             let a =
                 sweep(&|r, x, t| stored.sweep(&parts.temp, &parts.phase, &source, 0.1, r, x, t));
             let b = sweep(&|r, x, t| moving.sweep(&source, 0.1, r, x, t));
@@ -1291,5 +1376,32 @@ mod tests {
                 }
             }
         }
+        // The held surface placed: the cold wall takes more heat from the oil (its surface
+        // is half a spacing nearer than its first layer), and 40 W/mK or 1 W/mK in the held
+        // wall make no difference (a held wall is a surface at its temperature).
+        assert!(cold_flow[1] > 1.05 * cold_flow[0], "{cold_flow:?}");
+        let mut cells = CellList::new(&case.domain, 2, k.support());
+        cells.sort(&mut parts);
+        let cold = case.phase_index("cold").unwrap() as u16;
+        let sweep_with = |parts: &Particles| {
+            let faces = HeldFaces::build(parts, &cells, &k, eta2, 1.1, &profile, 2, |_| true);
+            let moving = MovingConduction {
+                parts,
+                cells: &cells,
+                kernel: &k,
+                eta2,
+                scale: 1.1,
+                speedup: &[],
+                faces: faces.as_ref(),
+            };
+            sweep(&|r, x, t| moving.sweep(&source, 0.1, r, x, t))
+        };
+        let before = sweep_with(&parts);
+        for i in 0..n {
+            if parts.phase[i] == cold {
+                parts.heat_cond[i] = 1.0;
+            }
+        }
+        assert_eq!(before, sweep_with(&parts));
     }
 }

@@ -15,7 +15,7 @@ use crate::limits;
 use crate::monitors::WallSurface;
 use crate::neighbours::CellList;
 use crate::particles::Particles;
-use crate::physics::energy::{laplacian_scale, Conduction};
+use crate::physics::energy::{laplacian_scale, Conduction, HalfSpaceColour, HeldFaces};
 use crate::physics::fluid::{Fluid, FluidRates, WallMotion, WallState};
 use crate::surface_map::SurfaceMap;
 use crate::Num;
@@ -237,6 +237,11 @@ pub struct Solver {
     /// Why inflow stopped growing the model in the last step (past `limits.max_bytes`, or no
     /// memory left), for the step to report.
     growth_refused: Option<SolverError>,
+    /// A moving case with held and evolving particles: the kernel's half-space colour (built
+    /// once) and the held faces at the current positions, found when first asked for after
+    /// the particles moved (see [`Self::held_faces`]).
+    half_space: Option<HalfSpaceColour>,
+    held_faces: std::sync::OnceLock<Option<HeldFaces>>,
 }
 
 impl SolverError {
@@ -403,6 +408,8 @@ impl Solver {
             resort: false,
             profile: Profile::default(),
             growth_refused: None,
+            half_space: None,
+            held_faces: std::sync::OnceLock::new(),
             robin_t: Vec::new(),
             robin_g: Vec::new(),
             external_energy: Vec::new(),
@@ -478,6 +485,10 @@ impl Solver {
         } else {
             1.0
         };
+        let mixed = self.parts.evolve.iter().any(|&e| e) && self.parts.evolve.iter().any(|&e| !e);
+        self.half_space = (sim.energy_transport && self.is_moving() && mixed)
+            .then(|| HalfSpaceColour::new(&self.kernel, sim.dx, sim.dimension));
+        self.held_faces = std::sync::OnceLock::new();
         // Moving particles' pairs come from the neighbour search as each sweep goes.
         self.conduction = if sim.energy_transport && !self.is_moving() {
             Conduction::build(

@@ -90,6 +90,8 @@ impl Solver {
     /// what depends on positions.
     pub(super) fn rebuild_neighbours(&mut self) {
         let t = Instant::now();
+        // What was found at the old positions (and indices) no longer holds.
+        self.held_faces = std::sync::OnceLock::new();
         if std::mem::take(&mut self.resort) {
             self.cells.sort(&mut self.parts);
         } else {

@@ -465,6 +465,7 @@ impl Solver {
                 .restore_reference(&mut self.parts, &k.neighbour_reference);
             self.fluid_rates.accel.clone_from(&k.accel);
             self.fluid_rates.drho.clone_from(&k.drho);
+            self.held_faces = std::sync::OnceLock::new();
         }
         self.evaluate();
         Ok(())

@@ -6,7 +6,7 @@ use std::time::Instant;
 use super::{Pass, Solver, SolverError, DENSITY_BOUND};
 use crate::kernel::{with_kernel, AnyKernel};
 use crate::limits;
-use crate::physics::energy::MovingConduction;
+use crate::physics::energy::{HeldFaces, MovingConduction};
 use crate::Num;
 
 impl Solver {
@@ -164,6 +164,7 @@ impl Solver {
             let mut cross = std::mem::take(&mut self.cross);
             let mut next = std::mem::take(&mut self.temp_next);
             let (eta2, scale) = (self.case.simulation.eta2(), self.scale);
+            let faces = self.held_faces();
             with_kernel!(&self.kernel, k => MovingConduction {
                 parts: &self.parts,
                 cells: &self.cells,
@@ -171,6 +172,7 @@ impl Solver {
                 eta2,
                 scale,
                 speedup: &self.speedup,
+                faces,
             }
             .sweep(&self.source_rate, dt, &mut rate, &mut cross, &mut next));
             (self.parts.temp_rate, self.cross, self.temp_next) = (rate, cross, next);
@@ -196,7 +198,31 @@ impl Solver {
             eta2: self.case.simulation.eta2(),
             scale: self.scale,
             speedup: &self.speedup,
+            faces: self.held_faces(),
         }
+    }
+
+    /// A moving case's held faces at the current positions (`None` where no particle is held
+    /// beside evolving ones), found among the evolving particles beside other phases when
+    /// first asked for after the particles moved.
+    pub(super) fn held_faces(&self) -> Option<&HeldFaces> {
+        let profile = self.half_space.as_ref()?;
+        self.held_faces
+            .get_or_init(|| {
+                let sim = &self.case.simulation;
+                let cells = &self.cells;
+                HeldFaces::build(
+                    &self.parts,
+                    cells,
+                    &self.kernel,
+                    sim.eta2(),
+                    self.scale,
+                    profile,
+                    sim.dimension,
+                    |i| cells.meets_other_phases(i),
+                )
+            })
+            .as_ref()
     }
 
     /// Checks every particle for non-finite values and runaway temperature or density.
