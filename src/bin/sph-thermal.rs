@@ -49,6 +49,27 @@ macro_rules! say {
 unsafe extern "C" {
     /// glibc: returns the free memory of every arena to the system.
     fn malloc_trim(pad: usize) -> i32;
+    /// glibc: sets one of malloc's parameters.
+    fn mallopt(param: i32, value: i32) -> i32;
+}
+
+/// Blocks of this size or more [bytes] are mapped on their own and go back to the system when
+/// freed. glibc raises its default threshold (128 KiB) to the size of each mapped block freed,
+/// up to 32 MiB, after which the particle arrays of set-up come from the heap's arena and
+/// their freed space stays resident beside the solver's: fixed here, a run's peak resident set
+/// is the heap the solver holds plus the program (about 3.5 MB less on the 257k-particle dam
+/// break).
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+const MMAP_THRESHOLD: i32 = 256 * 1024;
+
+/// Fixes glibc's mmap threshold at [`MMAP_THRESHOLD`] (the library, loaded into a host as an
+/// FMU, leaves the host's allocator as it is: only this tool sets it).
+fn fix_mmap_threshold() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: mallopt only sets a malloc parameter (M_MMAP_THRESHOLD = -3); no pointers.
+    unsafe {
+        mallopt(-3, MMAP_THRESHOLD);
+    }
 }
 
 fn reset_peak() {
@@ -155,6 +176,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    fix_mmap_threshold();
     let cli = Cli::parse();
     if let Some(n) = cli.threads {
         if let Err(e) = rayon::ThreadPoolBuilder::new()
