@@ -15,8 +15,11 @@ pub struct Particles {
     pub id: Vec<u32>,
     pub mass: Vec<f64>,
     pub rho: Vec<f64>,
-    pub heat_cap: Vec<f64>,
-    pub heat_cond: Vec<f64>,
+    /// Per phase (by phase index), specific heat [J/kg/K] and conductivity [W/m/K]: a phase
+    /// is one material, so every particle reads its phase's (16 bytes a particle less than
+    /// a copy for each).
+    pub phase_heat_cap: Vec<f64>,
+    pub phase_heat_cond: Vec<f64>,
     pub temp: Vec<f64>,
     /// dT/dt from the last evaluation of the energy equation [K/s].
     pub temp_rate: Vec<f64>,
@@ -53,8 +56,6 @@ impl Particles {
             &mut self.z,
             &mut self.mass,
             &mut self.rho,
-            &mut self.heat_cap,
-            &mut self.heat_cond,
             &mut self.temp,
             &mut self.temp_rate,
             &mut self.vx,
@@ -79,9 +80,21 @@ impl Particles {
         self.mass[i] / self.rho[i]
     }
 
+    /// Specific heat of particle `i`'s phase [J/kg/K].
+    #[inline]
+    pub fn heat_cap(&self, i: usize) -> f64 {
+        self.phase_heat_cap[self.phase[i] as usize]
+    }
+
+    /// Conductivity of particle `i`'s phase [W/m/K].
+    #[inline]
+    pub fn heat_cond(&self, i: usize) -> f64 {
+        self.phase_heat_cond[self.phase[i] as usize]
+    }
+
     /// Heat capacity m cp [J/K].
     pub fn capacity(&self, i: usize) -> f64 {
-        self.mass[i] * self.heat_cap[i]
+        self.mass[i] * self.heat_cap(i)
     }
 
     /// Total thermal energy sum m cp T [J].
@@ -153,8 +166,7 @@ impl Particles {
         self.phase.push(phase);
         self.mass.push(mass);
         self.rho.push(rho);
-        self.heat_cap.push(heat_cap);
-        self.heat_cond.push(heat_cond);
+        self.set_material(phase, heat_cap, heat_cond);
         self.temp.push(temp);
         self.temp_rate.push(0.0);
         self.evolve.push(evolve);
@@ -162,6 +174,25 @@ impl Particles {
         self.vy.push(0.0);
         self.vz.push(0.0);
         self.pressure.push(0.0);
+    }
+
+    /// Records `phase`'s material. A phase is one material: a particle of it with another
+    /// is a caller's error (cases generate every particle from its phase).
+    fn set_material(&mut self, phase: u16, heat_cap: f64, heat_cond: f64) {
+        let ph = phase as usize;
+        if self.phase_heat_cap.len() <= ph {
+            self.phase_heat_cap.resize(ph + 1, f64::NAN);
+            self.phase_heat_cond.resize(ph + 1, f64::NAN);
+        }
+        let (cap, cond) = (&mut self.phase_heat_cap[ph], &mut self.phase_heat_cond[ph]);
+        if cap.is_nan() && cond.is_nan() {
+            (*cap, *cond) = (heat_cap, heat_cond);
+        }
+        assert!(
+            cap.to_bits() == heat_cap.to_bits() && cond.to_bits() == heat_cond.to_bits(),
+            "phase {phase} holds heat_cap {cap}, heat_cond {cond}: a particle of it cannot \
+             have {heat_cap}, {heat_cond}"
+        );
     }
 
     pub fn velocity(&self, i: usize) -> [f64; 3] {
@@ -180,8 +211,6 @@ impl Particles {
         apply(&mut self.id, order);
         apply(&mut self.mass, order);
         apply(&mut self.rho, order);
-        apply(&mut self.heat_cap, order);
-        apply(&mut self.heat_cond, order);
         apply(&mut self.temp, order);
         apply(&mut self.temp_rate, order);
         apply(&mut self.evolve, order);
@@ -202,8 +231,6 @@ impl Particles {
         self.id.swap_remove(i);
         self.mass.swap_remove(i);
         self.rho.swap_remove(i);
-        self.heat_cap.swap_remove(i);
-        self.heat_cond.swap_remove(i);
         self.temp.swap_remove(i);
         self.temp_rate.swap_remove(i);
         self.evolve.swap_remove(i);

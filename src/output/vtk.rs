@@ -134,8 +134,15 @@ pub fn write_vtu(path: &Path, parts: &Particles, fields: &[Field]) -> io::Result
                 Field::TemperatureRate => &parts.temp_rate,
                 Field::Density => &parts.rho,
                 Field::Mass => &parts.mass,
-                Field::HeatCond => &parts.heat_cond,
-                Field::HeatCap => &parts.heat_cap,
+                Field::HeatCond | Field::HeatCap => {
+                    let table = match f {
+                        Field::HeatCond => &parts.phase_heat_cond,
+                        _ => &parts.phase_heat_cap,
+                    };
+                    let v = parts.phase.iter().map(|&p| le(table[p as usize]));
+                    values_array(&mut w, f.name(), "Float64", 1, n, v)?;
+                    continue;
+                }
                 Field::Pressure => &parts.pressure,
                 Field::Velocity => {
                     let v = (0..n).flat_map(|i| parts.velocity(i)).map(le);

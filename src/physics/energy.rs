@@ -115,7 +115,7 @@ impl FaceSums {
         i: usize,
         counted: impl Fn(usize) -> bool,
     ) -> Self {
-        let (vi, ki) = (parts.volume(i), parts.heat_cond[i]);
+        let (vi, ki) = (parts.volume(i), parts.heat_cond(i));
         let mut s = FaceSums {
             moment: [0.0; 3],
             scale: 0.0,
@@ -346,7 +346,7 @@ fn held_pair_coefficient(
     scale: f64,
     factor: f64,
 ) -> f64 {
-    2.0 * parts.volume(e) * parts.volume(h) * parts.heat_cond[e] * (-pf) * scale * factor
+    2.0 * parts.volume(e) * parts.volume(h) * parts.heat_cond(e) * (-pf) * scale * factor
 }
 
 /// A particle near a phase's free face (no particle of any phase beyond it: the outside a
@@ -390,7 +390,7 @@ pub fn free_face(
                 id: parts.id[i],
                 moment: f.moment_norm(),
                 depth: profile.depth(f.colour),
-                heat_cond: parts.heat_cond[i],
+                heat_cond: parts.heat_cond(i),
             })
         })
         .collect()
@@ -564,7 +564,7 @@ fn sweep_rows(
 /// The pair coefficient `a_ij` (symmetric in i and j, bit for bit).
 #[inline]
 pub fn pair_coefficient(parts: &Particles, i: usize, j: usize, factor: f64, scale: f64) -> f64 {
-    let (ki, kj) = (parts.heat_cond[i], parts.heat_cond[j]);
+    let (ki, kj) = (parts.heat_cond(i), parts.heat_cond(j));
     let masses = parts.mass[i] * parts.mass[j];
     let densities = parts.rho[i] * parts.rho[j];
     // The harmonic mean, k / 2 between particles of one material (one division less for
@@ -1056,6 +1056,12 @@ fn flow_term<K: Kernel + ?Sized>(
     }
 }
 
+/// Per lane, the value of its particle's phase in `table` (a property kept per phase).
+#[inline(always)]
+fn lanes_of_phase(phases: &[u16; LANES], table: &[f64]) -> [f64; LANES] {
+    std::array::from_fn(|l| table[phases[l] as usize])
+}
+
 /// [`MovingConduction::flows`] over the runs of `i`'s candidates, [`LANES`] at a time, each
 /// lane with its own sums added in a fixed order; compiled per instruction set (chosen at run
 /// time), every version with the same bits (no fused multiply-adds).
@@ -1076,13 +1082,13 @@ fn flows_of<K: Kernel + ?Sized>(
             let live = range.end - j;
             let lanes = |s: &[f64]| -> [f64; LANES] { s[j..j + LANES].try_into().unwrap() };
             let (xj, yj, zj) = (lanes(&p.x), lanes(&p.y), lanes(&p.z));
+            let phj: [u16; LANES] = p.phase[j..j + LANES].try_into().unwrap();
             let (tj, kj, mj, rj) = (
                 lanes(&p.temp),
-                lanes(&p.heat_cond),
+                lanes_of_phase(&phj, &p.phase_heat_cond),
                 lanes(&p.mass),
                 lanes(&p.rho),
             );
-            let phj: [u16; LANES] = p.phase[j..j + LANES].try_into().unwrap();
             for l in 0..LANES {
                 let (o, c) = flow_term(
                     kernel,
@@ -1109,7 +1115,7 @@ fn flows_of<K: Kernel + ?Sized>(
                 [q[0] - p.x[j], q[1] - p.y[j], q[2] - p.z[j]],
                 p.temp[j],
                 p.phase[j],
-                p.heat_cond[j],
+                p.heat_cond(j),
                 p.mass[j],
                 p.rho[j],
             );
@@ -1159,7 +1165,7 @@ impl<K: Kernel + ?Sized> MovingConduction<'_, K> {
                 p: p.position(i),
                 temp: ti,
                 phase,
-                heat_cond: p.heat_cond[i],
+                heat_cond: p.heat_cond(i),
                 mass: p.mass[i],
                 rho: p.rho[i],
             };
@@ -1397,11 +1403,7 @@ mod tests {
             sweep(&|r, x, t| moving.sweep(&source, 0.1, r, x, t))
         };
         let before = sweep_with(&parts);
-        for i in 0..n {
-            if parts.phase[i] == cold {
-                parts.heat_cond[i] = 1.0;
-            }
-        }
+        parts.phase_heat_cond[cold as usize] = 1.0;
         assert_eq!(before, sweep_with(&parts));
     }
 }

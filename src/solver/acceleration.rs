@@ -178,8 +178,8 @@ impl Solver {
             (0..p.len())
                 .filter(|&i| p.evolve[i] && wet(i) == want_fluid)
                 .map(|i| {
-                    p.rho[i] * p.heat_cap[i] * h * h
-                        / p.heat_cond[i]
+                    p.rho[i] * p.heat_cap(i) * h * h
+                        / p.heat_cond(i)
                         / self.speedup[p.phase[i] as usize]
                 })
                 .fold(f64::INFINITY, f64::min)
@@ -204,7 +204,7 @@ impl Solver {
         let wetted = (0..p.len())
             .filter(|&i| p.evolve[i] && !wet(i))
             .map(|i| {
-                let k_i = p.heat_cond[i];
+                let k_i = p.heat_cond(i);
                 let k_ij = k_i * k_fluid / (k_i + k_fluid);
                 4.0 * (p.mass[i] / p.rho[i]) * k_ij * self.scale * lattice * self.wall_gain(i)
             })

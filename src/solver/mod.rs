@@ -308,7 +308,7 @@ impl Solver {
         let worst = (0..p.len())
             .filter(|&i| p.evolve[i])
             .min_by(|&a, &b| {
-                let t = |i: usize| p.rho[i] * p.heat_cap[i] * h * h / p.heat_cond[i];
+                let t = |i: usize| p.rho[i] * p.heat_cap(i) * h * h / p.heat_cond(i);
                 t(a).total_cmp(&t(b))
             })
             .map(|i| self.case.phases[p.phase[i] as usize].name.clone())
@@ -557,8 +557,8 @@ impl Solver {
             .into_par_iter()
             .filter(|&i| parts.evolve[i])
             .map(|i| {
-                parts.rho[i] * parts.heat_cap[i] * h * h
-                    / parts.heat_cond[i]
+                parts.rho[i] * parts.heat_cap(i) * h * h
+                    / parts.heat_cond(i)
                     / speedup[parts.phase[i] as usize]
             })
             .reduce(|| f64::INFINITY, f64::min);
@@ -611,7 +611,7 @@ impl Solver {
             return 0.0;
         }
         let h = g / self.outer_area[pi];
-        g * u / (1.0 + h * self.robin_depth[id] / self.parts.heat_cond[i])
+        g * u / (1.0 + h * self.robin_depth[id] / self.parts.heat_cond(i))
     }
 
     /// Time spent per pass since the solver was made or [`Self::reset_profile`].

@@ -377,7 +377,7 @@ impl Solver {
                     continue;
                 };
                 let (m, t, phase) = (p.mass[i], p.temp[i], p.phase[i] as usize);
-                let per_kg = p.heat_cap[i] * (t - t_ref);
+                let per_kg = p.heat_cap(i) * (t - t_ref);
                 let flow = &mut self.outlet_flows[o];
                 flow.mass += m;
                 flow.particles += 1;

@@ -403,9 +403,6 @@ impl Solver {
             // The saved particles, in the saved order: materials from their phases (as the
             // case generates them), the rest from the state.
             let phases = &self.case.phases;
-            let of = |f: fn(&crate::case::Phase) -> f64| -> Vec<f64> {
-                k.phase.iter().map(|&p| f(&phases[p as usize])).collect()
-            };
             self.parts = crate::particles::Particles {
                 dimension: self.parts.dimension,
                 x: k.x.clone(),
@@ -415,8 +412,8 @@ impl Solver {
                 id: k.id.clone(),
                 mass: k.mass.clone(),
                 rho: k.rho.clone(),
-                heat_cap: of(|p| p.heat_cap),
-                heat_cond: of(|p| p.heat_cond),
+                phase_heat_cap: phases.iter().map(|p| p.heat_cap).collect(),
+                phase_heat_cond: phases.iter().map(|p| p.heat_cond).collect(),
                 temp: s.temp.clone(),
                 temp_rate: vec![0.0; k.id.len()],
                 evolve: k
