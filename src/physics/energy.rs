@@ -530,6 +530,28 @@ impl HalfSpaceColour {
     }
 }
 
+/// Accumulators of [`row_flow`]: one sum over a row chains every addition on the last (four
+/// cycles each), which bounded the sweep at rest; four independent sums overlap.
+const ROW_SUMS: usize = 4;
+
+/// `sum_k coef[k] (temp[neighbour[k]] - ti)` in [`ROW_SUMS`] interleaved partial sums, added in
+/// one fixed order (the same bits whatever the thread count).
+#[inline]
+fn row_flow(coef: &[f64], neighbour: &[u32], temp: &[f64], ti: f64) -> f64 {
+    let mut sums = [0.0f64; ROW_SUMS];
+    let (coef_blocks, coef_rest) = coef.as_chunks::<ROW_SUMS>();
+    let (nb_blocks, nb_rest) = neighbour.as_chunks::<ROW_SUMS>();
+    for (a, j) in coef_blocks.iter().zip(nb_blocks) {
+        for l in 0..ROW_SUMS {
+            sums[l] += a[l] * (temp[j[l] as usize] - ti);
+        }
+    }
+    for (l, (a, &j)) in coef_rest.iter().zip(nb_rest).enumerate() {
+        sums[l] += a * (temp[j as usize] - ti);
+    }
+    (sums[0] + sums[1]) + (sums[2] + sums[3])
+}
+
 /// Fills `rate`, `cross` and `next = temp + dt rate` from `row(i) = (rate_i, cross_i)`, in
 /// parallel chunks of [`CHUNK`] particles; a case smaller than one chunk runs on the calling
 /// thread, so tiny cases (an FMU in a system model) pay no threading overhead.
@@ -761,19 +783,18 @@ impl Conduction {
         let row = |i: usize| -> (f64, f64) {
             let ti = temp[i];
             let (start, split, end) = (self.offset[i], self.split[i], self.offset[i + 1]);
-            let mut c = 0.0;
-            for k in split..end {
-                c += self.coef[k] * (temp[self.neighbour[k] as usize] - ti);
-            }
+            let flow = |range: std::ops::Range<usize>| {
+                row_flow(&self.coef[range.clone()], &self.neighbour[range], temp, ti)
+            };
+            let c = flow(split..end);
             let inv_c = self.inv_capacity[i];
             if inv_c == 0.0 {
                 return (0.0, c);
             }
-            let mut q = c;
-            for k in start..split {
-                q += self.coef[k] * (temp[self.neighbour[k] as usize] - ti);
-            }
-            (q * inv_c + source[phase[i] as usize], c)
+            (
+                (c + flow(start..split)) * inv_c + source[phase[i] as usize],
+                c,
+            )
         };
         sweep_rows(temp, dt, rate, cross, next, row);
     }
