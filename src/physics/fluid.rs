@@ -302,6 +302,11 @@ fn continuity_run<K: Kernel + ?Sized>(
 /// walls, which add nothing to its fluid sums (a film on a housing had the wall-state pass
 /// scan ten wall candidates for each fluid one, a quarter of the oil-jet drive cycle's
 /// time), and the wall guard needs only a fluid particle's wall candidates.
+///
+/// Positions stay in double precision (the pair's distance is their difference); the scalars
+/// and velocities are kept in single precision (20 bytes a gathered particle less: 10 a
+/// particle on the dam break), as the wall states and the guard read them only as weights of
+/// kernel sums, where 6e-8 of a pressure, density or speed is far below the sums' own error.
 #[derive(Debug, Clone, Default)]
 struct Gathered {
     /// Selected particles before each sorted index (`len + 1` entries).
@@ -310,11 +315,18 @@ struct Gathered {
     y: Vec<f64>,
     z: Vec<f64>,
     /// Two scalars per particle: pressure and density (fluid), volume and 0 (walls).
-    a: Vec<f64>,
-    b: Vec<f64>,
-    vx: Vec<f64>,
-    vy: Vec<f64>,
-    vz: Vec<f64>,
+    a: Vec<f32>,
+    b: Vec<f32>,
+    vx: Vec<f32>,
+    vy: Vec<f32>,
+    vz: Vec<f32>,
+}
+
+/// `x` at the precision [`Gathered`] keeps its scalars and velocities in: the pair-by-pair
+/// passes read their neighbours' values so, and give the gathered runs' sums.
+#[inline(always)]
+fn single(x: f64) -> f64 {
+    x as f32 as f64
 }
 
 impl Gathered {
@@ -325,10 +337,10 @@ impl Gathered {
         scalars: impl Fn(usize) -> (f64, f64),
     ) {
         self.start.clear();
+        for v in [&mut self.x, &mut self.y, &mut self.z] {
+            v.clear();
+        }
         for v in [
-            &mut self.x,
-            &mut self.y,
-            &mut self.z,
             &mut self.a,
             &mut self.b,
             &mut self.vx,
@@ -344,11 +356,11 @@ impl Gathered {
                 self.x.push(parts.x[i]);
                 self.y.push(parts.y[i]);
                 self.z.push(parts.z[i]);
-                self.a.push(a);
-                self.b.push(b);
-                self.vx.push(parts.vx[i]);
-                self.vy.push(parts.vy[i]);
-                self.vz.push(parts.vz[i]);
+                self.a.push(a as f32);
+                self.b.push(b as f32);
+                self.vx.push(parts.vx[i] as f32);
+                self.vy.push(parts.vy[i] as f32);
+                self.vz.push(parts.vz[i] as f32);
             }
             self.start.push(self.x.len() as u32);
         }
@@ -443,9 +455,13 @@ where
             n,
             |acc, j, live| {
                 let lanes = |s: &[f64]| -> [f64; LANES] { s[j..j + LANES].try_into().unwrap() };
+                let wide = |s: &[f32]| -> [f64; LANES] {
+                    let s: &[f32; LANES] = s[j..j + LANES].try_into().unwrap();
+                    s.map(f64::from)
+                };
                 let (xj, yj, zj) = (lanes(x), lanes(y), lanes(z));
-                let (aj, bj) = (lanes(sa), lanes(sb));
-                let (vxj, vyj, vzj) = (lanes(vx), lanes(vy), lanes(vz));
+                let (aj, bj) = (wide(sa), wide(sb));
+                let (vxj, vyj, vzj) = (wide(vx), wide(vy), wide(vz));
                 for l in 0..LANES {
                     let t = term(
                         [q[0] - xj[l], q[1] - yj[l], q[2] - zj[l]],
@@ -463,9 +479,9 @@ where
                 let t = term(
                     [q[0] - x[j], q[1] - y[j], q[2] - z[j]],
                     true,
-                    sa[j],
-                    sb[j],
-                    [vx[j], vy[j], vz[j]],
+                    sa[j] as f64,
+                    sb[j] as f64,
+                    [vx[j] as f64, vy[j] as f64, vz[j] as f64],
                 );
                 for (a, t) in acc.iter_mut().zip(t) {
                     a[l] += t;
@@ -920,9 +936,9 @@ impl Fluid {
                             r,
                             r2max,
                             fluid[j],
-                            fluid_p[j],
-                            parts.rho[j],
-                            parts.velocity(j),
+                            single(fluid_p[j]),
+                            single(parts.rho[j]),
+                            parts.velocity(j).map(single),
                         );
                         for (a, t) in s.iter_mut().zip(t) {
                             *a += t;
@@ -1034,7 +1050,14 @@ impl Fluid {
                     let mut s = [0.0; 7];
                     cells.for_each_neighbour(p, i, |j, r, _| {
                         if !self.is_fluid(p.phase[j]) {
-                            let t = guard_term(kernel, r, r2max, true, p.volume(j), p.velocity(j));
+                            let t = guard_term(
+                                kernel,
+                                r,
+                                r2max,
+                                true,
+                                single(p.volume(j)),
+                                p.velocity(j).map(single),
+                            );
                             for (a, t) in s.iter_mut().zip(t) {
                                 *a += t;
                             }
