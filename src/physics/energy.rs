@@ -539,9 +539,12 @@ const ROW_SUMS: usize = 4;
 #[inline]
 fn row_flow(coef: &[f64], neighbour: &[u32], temp: &[f64], ti: f64) -> f64 {
     let mut sums = [0.0f64; ROW_SUMS];
-    let (coef_blocks, coef_rest) = coef.as_chunks::<ROW_SUMS>();
-    let (nb_blocks, nb_rest) = neighbour.as_chunks::<ROW_SUMS>();
-    for (a, j) in coef_blocks.iter().zip(nb_blocks) {
+    let (coef_blocks, nb_blocks) = (
+        coef.chunks_exact(ROW_SUMS),
+        neighbour.chunks_exact(ROW_SUMS),
+    );
+    let (coef_rest, nb_rest) = (coef_blocks.remainder(), nb_blocks.remainder());
+    for (a, j) in coef_blocks.zip(nb_blocks) {
         for l in 0..ROW_SUMS {
             sums[l] += a[l] * (temp[j[l] as usize] - ti);
         }
