@@ -37,6 +37,17 @@ pub struct WallSurface {
     pub area: f64,
 }
 
+/// A wall surface as monitors read it (see [`WallSurface::read`]): its area [m^2; 2D: per
+/// metre], the weighted temperatures of its own particles and of those outside it [K] (NaN
+/// where no particle weighs), and the summed heat of its interface particles.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SurfaceReading {
+    pub area: f64,
+    pub t_surface: f64,
+    pub t_ref: f64,
+    pub heat: f64,
+}
+
 impl WallSurface {
     pub fn build(
         parts: &Particles,
@@ -80,6 +91,76 @@ impl WallSurface {
             inside,
             outside,
             area,
+        }
+    }
+
+    /// What a monitor reads of `phase`'s surface at the current positions, as [`Self::build`]
+    /// and its readers give it, in one pass that keeps no lists: the area, the `V g`-weighted
+    /// temperatures on either side, and `heat(j)` summed over the wall's interface particles.
+    /// A moving wall's surface changes with every step, and the lists built for one reading
+    /// were the largest block allocated beside the running solver (16 to 24 bytes for each
+    /// particle within a support of the interface). Sums are taken in chunks of
+    /// [`CHUNK`](crate::parallel::CHUNK) particles and the chunks added in order, so they do
+    /// not depend on the thread count.
+    pub fn read(
+        parts: &Particles,
+        cells: &CellList,
+        kernel: &(impl Kernel + ?Sized),
+        phase: u16,
+        heat: impl Fn(usize) -> f64 + Sync,
+    ) -> SurfaceReading {
+        use crate::parallel::CHUNK;
+        let n = parts.len();
+        // [area, sum g T inside, sum g inside, sum g T outside, sum g outside, heat]
+        let of = |i: usize| -> [f64; 6] {
+            let mine = parts.phase[i] == phase;
+            let mut g = [0.0; 3];
+            let mut touches = false;
+            cells.for_each_neighbour(parts, i, |j, d, r2| {
+                if (parts.phase[j] == phase) == mine {
+                    return;
+                }
+                touches = true;
+                let s = parts.volume(j) * kernel.dw_dr_over_r(r2.sqrt());
+                for a in 0..3 {
+                    g[a] += s * d[a];
+                }
+            });
+            if !touches {
+                return [0.0; 6];
+            }
+            let w = parts.volume(i) * (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+            let t = parts.temp[i];
+            if mine {
+                [w, w * t, w, 0.0, 0.0, heat(i)]
+            } else {
+                [w, 0.0, 0.0, w * t, w, 0.0]
+            }
+        };
+        let add = |a: [f64; 6], b: [f64; 6]| std::array::from_fn(|k| a[k] + b[k]);
+        let chunk = |c: usize| {
+            (c * CHUNK..n.min((c + 1) * CHUNK))
+                .map(of)
+                .fold([0.0; 6], add)
+        };
+        let chunks: Vec<[f64; 6]> = (0..n.div_ceil(CHUNK)).into_par_iter().map(chunk).collect();
+        let s = chunks.into_iter().fold([0.0; 6], add);
+        let mean = |sum: f64, weight: f64| if weight > 0.0 { sum / weight } else { f64::NAN };
+        SurfaceReading {
+            area: s[0],
+            t_surface: mean(s[1], s[2]),
+            t_ref: mean(s[3], s[4]),
+            heat: s[5],
+        }
+    }
+
+    /// [`Self::read`] from the kept lists.
+    pub fn reading(&self, temp: &[f64], heat: impl Fn(usize) -> f64) -> SurfaceReading {
+        SurfaceReading {
+            area: self.area,
+            t_surface: self.t_surface(temp),
+            t_ref: self.t_ref(temp),
+            heat: self.interface.iter().map(|&j| heat(j as usize)).sum(),
         }
     }
 

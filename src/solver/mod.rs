@@ -508,7 +508,18 @@ impl Solver {
             .iter()
             .enumerate()
             .filter(|(_, p)| p.kind.is_wall())
-            .map(|(pi, _)| WallSurface::build(&self.parts, &self.cells, &self.kernel, pi as u16))
+            .map(|(pi, _)| {
+                // A moving case's surfaces change with every step: monitors read them at the
+                // current positions, and the kept ones only name the wall phases.
+                if self.fluid.is_some() {
+                    WallSurface {
+                        phase: pi as u16,
+                        ..WallSurface::default()
+                    }
+                } else {
+                    WallSurface::build(&self.parts, &self.cells, &self.kernel, pi as u16)
+                }
+            })
             .collect();
         self.wall_energy.resize(self.surfaces.len(), 0.0);
         self.cross = vec![0.0; self.parts.len()];

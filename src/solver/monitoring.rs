@@ -4,7 +4,9 @@
 use super::Solver;
 use crate::case::PhaseKind;
 use crate::kernel::Kernel;
-use crate::monitors::{phase_temperatures, FluidMonitor, Monitors, WallMonitor, WallSurface};
+use crate::monitors::{
+    phase_temperatures, FluidMonitor, Monitors, SurfaceReading, WallMonitor, WallSurface,
+};
 use crate::physics::energy::Conduction;
 use crate::surface_map::{Exchange, MapValues, SurfaceMap};
 
@@ -41,28 +43,37 @@ impl Solver {
         }
     }
 
-    /// Heat flow out of each wall phase at the current temperatures [W], like `surfaces`.
-    pub(super) fn wall_heat_flows(&self, surfaces: &[WallSurface]) -> Vec<f64> {
-        surfaces.iter().map(|s| self.heat_flow_of(s)).collect()
-    }
-
-    pub(super) fn heat_flow_of(&self, s: &WallSurface) -> f64 {
-        if !self.case.simulation.energy_transport {
-            return 0.0;
-        }
-        // Q_w = sum_{j in w} sum_{i not in w} a_ij (T_j - T_i) = -sum_{j in w} cross_j.
+    /// Each wall phase's surface as monitors read it, in the order of `surfaces`, its `heat`
+    /// the heat flow out of the wall at the current temperatures [W]:
+    /// `Q_w = sum_{j in w} sum_{i not in w} a_ij (T_j - T_i) = -sum_{j in w} cross_j`. A moving
+    /// case's surfaces are read at the current positions, without lists.
+    pub(super) fn surface_readings(&self) -> Vec<(u16, SurfaceReading)> {
+        let energy = self.case.simulation.energy_transport;
         if self.is_moving() {
             let c = self.moving_conduction();
-            return -s
-                .interface
+            let heat = |j: usize| if energy { -c.cross_flow(j) } else { 0.0 };
+            return self
+                .surfaces
                 .iter()
-                .map(|&j| c.cross_flow(j as usize))
-                .sum::<f64>();
+                .map(|s| {
+                    let r =
+                        WallSurface::read(&self.parts, &self.cells, &self.kernel, s.phase, heat);
+                    (s.phase, r)
+                })
+                .collect();
         }
-        -s.interface
+        let temp = &self.parts.temp;
+        let heat = |j: usize| {
+            if energy {
+                -self.conduction.cross_flow(temp, j)
+            } else {
+                0.0
+            }
+        };
+        self.surfaces
             .iter()
-            .map(|&j| self.conduction.cross_flow(&self.parts.temp, j as usize))
-            .sum::<f64>()
+            .map(|s| (s.phase, s.reading(temp, heat)))
+            .collect()
     }
 
     /// Cumulative energy out of each wall phase [J], in the order of [`Monitors::walls`].
@@ -72,27 +83,23 @@ impl Solver {
 
     /// Every monitor at the current time.
     pub fn monitors(&self) -> Monitors {
-        let surfaces = self.current_surfaces();
-        let flows = self.wall_heat_flows(&surfaces);
-        let temp = &self.parts.temp;
-        let walls = surfaces
-            .iter()
+        let walls = self
+            .surface_readings()
+            .into_iter()
             .enumerate()
-            .map(|(k, s)| {
-                let (t_mean, _, _) = phase_temperatures(&self.parts, s.phase);
+            .map(|(k, (phase, s))| {
+                let (t_mean, _, _) = phase_temperatures(&self.parts, phase);
                 // A dry wall (nothing within a kernel support) has no area, no surface and no
                 // surroundings: its flux is 0, its surface its mean temperature and its
                 // reference its surface, never NaN.
-                let q = if s.area > 0.0 { flows[k] / s.area } else { 0.0 };
-                let t_surface = Some(s.t_surface(temp))
+                let q = if s.area > 0.0 { s.heat / s.area } else { 0.0 };
+                let t_surface = Some(s.t_surface)
                     .filter(|t| t.is_finite())
                     .unwrap_or(t_mean);
-                let t_ref = Some(s.t_ref(temp))
-                    .filter(|t| t.is_finite())
-                    .unwrap_or(t_surface);
+                let t_ref = Some(s.t_ref).filter(|t| t.is_finite()).unwrap_or(t_surface);
                 WallMonitor {
-                    name: self.case.phases[s.phase as usize].name.clone(),
-                    heat_flow: flows[k],
+                    name: self.case.phases[phase as usize].name.clone(),
+                    heat_flow: s.heat,
                     energy: self.wall_energy[k],
                     t_mean,
                     t_surface,
@@ -106,9 +113,9 @@ impl Solver {
                     } else {
                         0.0
                     },
-                    external_energy: self.case.phases[s.phase as usize]
+                    external_energy: self.case.phases[phase as usize]
                         .robin
-                        .then(|| self.external_energy[s.phase as usize]),
+                        .then(|| self.external_energy[phase as usize]),
                 }
             })
             .collect();

@@ -100,27 +100,13 @@ impl Solver {
         self.profile.add(Pass::Sort, t);
         // Moving particles' conduction pairs come from the neighbour search as the sweep goes
         // (`MovingConduction`): nothing to build here. A moving case's wetted surfaces change
-        // every step; they are built when monitors are read (`current_surfaces`), which saves
-        // a neighbour pass per wall phase and step.
+        // every step; monitors read them at the current positions (`WallSurface::read`), which
+        // saves a neighbour pass per wall phase and step.
         if !self.is_moving() {
             for s in &mut self.surfaces {
                 *s = WallSurface::build(&self.parts, &self.cells, &self.kernel, s.phase);
             }
         }
-    }
-
-    /// The wall surfaces at the current positions: kept ones at rest, built afresh for a
-    /// moving case (whose kept `surfaces` only name the wall phases).
-    pub(super) fn current_surfaces(&self) -> std::borrow::Cow<'_, [WallSurface]> {
-        if !self.is_moving() {
-            return std::borrow::Cow::Borrowed(&self.surfaces);
-        }
-        std::borrow::Cow::Owned(
-            self.surfaces
-                .iter()
-                .map(|s| WallSurface::build(&self.parts, &self.cells, &self.kernel, s.phase))
-                .collect(),
-        )
     }
 
     /// Kick-drift-kick (velocity Verlet, second order) for the fluid particles, with the
