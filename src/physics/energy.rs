@@ -186,7 +186,7 @@ impl HeldFaces {
         if !mixed {
             return None;
         }
-        let found: Vec<(u32, [f64; 3], f64)> = (0..parts.len())
+        let (ids, mut face): (Vec<u32>, Vec<([f64; 3], f64)>) = (0..parts.len())
             .into_par_iter()
             .filter(|&i| parts.evolve[i] && near(i))
             .filter_map(|i| {
@@ -194,21 +194,22 @@ impl HeldFaces {
                 let norm = f.moment_norm();
                 (f.left_out && f.meets_face()).then(|| {
                     let m = f.moment;
-                    (i as u32, [m[0] / norm, m[1] / norm, m[2] / norm], f.colour)
+                    (
+                        i as u32,
+                        ([m[0] / norm, m[1] / norm, m[2] / norm], f.colour),
+                    )
                 })
             })
-            .collect();
+            .unzip();
         let mut slot = vec![0u32; parts.len()];
-        for (k, f) in found.iter().enumerate() {
-            slot[f.0 as usize] = k as u32 + 1;
+        for (k, &i) in ids.iter().enumerate() {
+            slot[i as usize] = k as u32 + 1;
         }
-        let normals: Vec<[f64; 3]> = found.iter().map(|f| f.1).collect();
-        let bend = face_curvatures(parts, cells, kernel, dim, &found, &slot, &normals);
-        let face = found
-            .into_par_iter()
+        // Each entry holds (normal, colour) until the colour becomes the depth, in place.
+        let bend = face_curvatures(parts, cells, kernel, dim, &ids, &slot, &face);
+        face.par_iter_mut()
             .zip(bend)
-            .map(|((_, n, chi), div)| (n, profile.depth_bent(chi, div, dim)))
-            .collect();
+            .for_each(|((_, chi), div)| *chi = profile.depth_bent(*chi, div, dim));
         Some(HeldFaces { slot, face })
     }
 
@@ -242,20 +243,21 @@ fn face_curvatures(
     cells: &CellList,
     kernel: &(impl Kernel + ?Sized),
     dim: usize,
-    found: &[(u32, [f64; 3], f64)],
+    ids: &[u32],
     slot: &[u32],
-    normals: &[[f64; 3]],
+    faces: &[([f64; 3], f64)],
 ) -> Vec<f64> {
     use nalgebra::Matrix3;
     let normal = |j: usize| match slot[j] {
         0 => None,
-        k => Some(normals[k as usize - 1]),
+        k => Some(faces[k as usize - 1].0),
     };
-    // `None` at a corner or edge of the face (a neighbour's normal more than 45 degrees from
+    // NaN at a corner or edge of the face (a neighbour's normal more than 45 degrees from
     // the particle's): the face is not smoothly curved there, and the expansion does not hold.
-    let raw: Vec<Option<f64>> = found
+    let raw: Vec<f64> = ids
         .par_iter()
-        .map(|&(i, ni, _)| {
+        .zip(faces)
+        .map(|(&i, &(ni, _))| {
             let i = i as usize;
             let (mut g, mut m) = (Matrix3::<f64>::zeros(), Matrix3::<f64>::zeros());
             let mut smooth = true;
@@ -277,20 +279,27 @@ fn face_curvatures(
             if dim == 2 {
                 m[(2, 2)] = 1.0;
             }
-            smooth.then(|| m.try_inverse().map_or(0.0, |inv| (g * inv).trace()))
+            if smooth {
+                m.try_inverse().map_or(0.0, |inv| (g * inv).trace())
+            } else {
+                f64::NAN
+            }
         })
         .collect();
-    found
-        .par_iter()
+    ids.par_iter()
         .zip(&raw)
-        .map(|(&(i, _, _), own)| {
-            let Some(own) = *own else { return 0.0 };
+        .map(|(&i, own)| {
+            let own = *own;
+            if own.is_nan() {
+                return 0.0;
+            }
             let (mut w, mut wd) = (kernel.w(0.0), kernel.w(0.0) * own);
             cells.for_each_neighbour(parts, i as usize, |j, _, r2| {
                 if r2 == 0.0 || slot[j] == 0 {
                     return;
                 }
-                if let Some(d) = raw[slot[j] as usize - 1] {
+                let d = raw[slot[j] as usize - 1];
+                if !d.is_nan() {
                     let k = kernel.w(r2.sqrt());
                     w += k;
                     wd += k * d;
