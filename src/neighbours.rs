@@ -38,6 +38,8 @@ enum Cells {
     Sparse {
         slot: rustc_hash::FxHashMap<u64, u32>,
         start: Vec<u32>,
+        /// The key of each slot.
+        keys: Vec<u64>,
     },
 }
 
@@ -73,9 +75,8 @@ pub struct CellList {
     /// (tracked cells only).
     mixed: Vec<bool>,
     /// Cell of each particle at the last sort: the search starts from it.
-    cell_of_particle: Vec<u64>,
-    /// Scratch of `find_mixed`, kept so a re-sort allocates nothing.
-    next_other: Vec<u32>,
+    /// (Its index in a dense grid, its slot in a sparse one: 4 bytes a particle, not a key's 8.)
+    cell_of_particle: Vec<u32>,
 }
 
 /// The distinct neighbour cell coordinates of cell coordinate `c` along one axis of `n`
@@ -190,7 +191,6 @@ impl CellList {
             sorts: 0,
             mixed: Vec::new(),
             cell_of_particle: Vec::new(),
-            next_other: Vec::new(),
         }
     }
 
@@ -239,7 +239,7 @@ impl CellList {
             Cells::Dense { start } => {
                 start[key as usize] as usize..start[key as usize + 1] as usize
             }
-            Cells::Sparse { slot, start } => match slot.get(&key) {
+            Cells::Sparse { slot, start, .. } => match slot.get(&key) {
                 Some(&s) => start[s as usize] as usize..start[s as usize + 1] as usize,
                 None => 0..0,
             },
@@ -250,7 +250,9 @@ impl CellList {
     /// close in memory) and records where each cell starts; when tracking motion, also the
     /// positions it binned them at and which particles meet another phase.
     pub fn sort(&mut self, parts: &mut Particles) {
-        let dense = self.grid_cells() <= (DENSE_CELLS_PER_PARTICLE * parts.len() + 4096) as f64;
+        let cells = self.grid_cells();
+        let dense = cells <= (DENSE_CELLS_PER_PARTICLE * parts.len() + 4096) as f64
+            && cells <= u32::MAX as f64;
         self.sort_as(parts, dense);
     }
 
@@ -258,9 +260,11 @@ impl CellList {
     /// and the same neighbours).
     fn sort_as(&mut self, parts: &mut Particles, dense: bool) {
         self.sorts += 1;
-        let mut cells = std::mem::take(&mut self.cell_of_particle);
-        cells.clear();
-        cells.extend((0..parts.len()).map(|i| self.cell_of(parts.position(i))));
+        let mut cells: Vec<u64> = (0..parts.len())
+            .map(|i| self.cell_of(parts.position(i)))
+            .collect();
+        let mut of_particle = std::mem::take(&mut self.cell_of_particle);
+        of_particle.clear();
         // Moving particles seldom change cells from one step to the next: most re-sorts find
         // the order as it is and move nothing.
         let sorted = cells.windows(2).all(|w| w[0] <= w[1]);
@@ -290,6 +294,8 @@ impl CellList {
                 parts.permute(&order);
                 cells.sort_unstable();
             }
+            // A dense grid has at most u32::MAX cells (see `sort`).
+            of_particle.extend(cells.iter().map(|&c| c as u32));
             self.cells = Cells::Dense { start };
         } else {
             if !sorted {
@@ -300,17 +306,20 @@ impl CellList {
                 cells.sort_unstable();
             }
             let mut slot = rustc_hash::FxHashMap::default();
-            let mut start = Vec::new();
+            let (mut start, mut keys) = (Vec::new(), Vec::new());
             for (i, &c) in cells.iter().enumerate() {
                 if i == 0 || cells[i - 1] != c {
                     slot.insert(c, start.len() as u32);
                     start.push(i as u32);
+                    keys.push(c);
                 }
+                of_particle.push(keys.len() as u32 - 1);
             }
             start.push(cells.len() as u32);
-            self.cells = Cells::Sparse { slot, start };
+            self.cells = Cells::Sparse { slot, start, keys };
         }
-        self.cell_of_particle = cells;
+        drop(cells);
+        self.cell_of_particle = of_particle;
         self.mixed.clear();
         self.reference.clear();
         if self.track {
@@ -391,9 +400,10 @@ impl CellList {
         // reach. (A full search of every particle at every re-sort was a fifth of the
         // oil-jet drive cycle's time: its jets re-sort every step or two.)
         let phase = &parts.phase;
-        let mut next_other = std::mem::take(&mut self.next_other);
-        next_other.clear();
-        next_other.resize(n, n as u32);
+        // Scratch, freed after the search: a re-sort finds the held faces dropped (they are
+        // found again at the new positions), so it peaks below a step's energy pass, where
+        // keeping this would have added 4 bytes a particle.
+        let mut next_other = vec![n as u32; n];
         for k in (0..n.saturating_sub(1)).rev() {
             next_other[k] = if phase[k + 1] != phase[k] {
                 (k + 1) as u32
@@ -424,7 +434,6 @@ impl CellList {
             });
         });
         self.mixed = mixed;
-        self.next_other = next_other;
     }
 
     /// Whether particle `i` may have neighbours of another phase: false only when the last
@@ -470,7 +479,10 @@ impl CellList {
     /// Cell coordinates of particle `i`'s cell at the last sort.
     #[inline]
     fn sorted_cell(&self, i: usize) -> [usize; 3] {
-        let key = self.cell_of_particle[i];
+        let key = match &self.cells {
+            Cells::Dense { .. } => self.cell_of_particle[i] as u64,
+            Cells::Sparse { keys, .. } => keys[self.cell_of_particle[i] as usize],
+        };
         let (nx, ny) = (self.n[0] as u64, self.n[1] as u64);
         [
             (key % nx) as usize,
@@ -633,13 +645,14 @@ impl CellList {
         let cells = match &self.cells {
             Cells::Dense { start } => start.capacity() * 4,
             // hashbrown: key, value and a control byte per bucket.
-            Cells::Sparse { slot, start } => slot.capacity() * 13 + start.capacity() * 4,
+            Cells::Sparse { slot, start, keys } => {
+                slot.capacity() * 13 + start.capacity() * 4 + keys.capacity() * 8
+            }
         };
         cells
-            + self.cell_of_particle.capacity() * 8
+            + self.cell_of_particle.capacity() * 4
             + self.reference.capacity() * 24
             + self.mixed.capacity()
-            + self.next_other.capacity() * 4
     }
 }
 
