@@ -539,13 +539,49 @@ impl HalfSpaceColour {
     }
 }
 
+/// What [`static_rows`] reads: the stored pairs and the step's inputs.
+struct StaticRows<'a> {
+    conduction: &'a Conduction,
+    temp: &'a [f64],
+    phase: &'a [u16],
+    source: &'a [f64],
+    dt: f64,
+}
+
+/// [`Conduction::sweep`] over the rows from `base` on (as many as `rate` holds), compiled per
+/// instruction set (chosen at run time, once a chunk), every version with the same bits (no
+/// fused multiply-adds).
+#[multiversion::multiversion(targets("x86_64+avx512f", "x86_64+avx2"))]
+fn static_rows(s: &StaticRows, base: usize, rate: &mut [f64], cross: &mut [f64], next: &mut [f64]) {
+    let c = s.conduction;
+    let temp = s.temp;
+    for k in 0..rate.len() {
+        let i = base + k;
+        let ti = temp[i];
+        let (start, split, end) = (c.offset[i], c.split[i], c.offset[i + 1]);
+        let flow = |range: std::ops::Range<usize>| {
+            row_flow(&c.coef[range.clone()], &c.neighbour[range], temp, ti)
+        };
+        let x = flow(split..end);
+        let inv_c = c.inv_capacity[i];
+        let r = if inv_c == 0.0 {
+            0.0
+        } else {
+            (x + flow(start..split)) * inv_c + s.source[s.phase[i] as usize]
+        };
+        rate[k] = r;
+        cross[k] = x;
+        next[k] = temp[i] + s.dt * r;
+    }
+}
+
 /// Accumulators of [`row_flow`]: one sum over a row chains every addition on the last (four
 /// cycles each), which bounded the sweep at rest; four independent sums overlap.
 const ROW_SUMS: usize = 4;
 
 /// `sum_k coef[k] (temp[neighbour[k]] - ti)` in [`ROW_SUMS`] interleaved partial sums, added in
 /// one fixed order (the same bits whatever the thread count).
-#[inline]
+#[inline(always)]
 fn row_flow(coef: &[f64], neighbour: &[u32], temp: &[f64], ti: f64) -> f64 {
     let mut sums = [0.0f64; ROW_SUMS];
     let (coef_blocks, nb_blocks) = (
@@ -584,7 +620,19 @@ fn sweep_rows(
             next[k] = temp[i] + dt * r;
         }
     };
-    if temp.len() <= CHUNK {
+    sweep_chunks(temp.len(), rate, cross, next, chunk);
+}
+
+/// Runs `chunk(first particle, rate, cross, next)` over [`CHUNK`]-particle pieces of the three
+/// outputs, in parallel; one piece on the calling thread when the case is no larger.
+fn sweep_chunks(
+    n: usize,
+    rate: &mut [f64],
+    cross: &mut [f64],
+    next: &mut [f64],
+    chunk: impl Fn(usize, &mut [f64], &mut [f64], &mut [f64]) + Sync,
+) {
+    if n <= CHUNK {
         chunk(0, rate, cross, next);
     } else {
         rate.par_chunks_mut(CHUNK)
@@ -792,23 +840,17 @@ impl Conduction {
         cross: &mut [f64],
         next: &mut [f64],
     ) {
-        let row = |i: usize| -> (f64, f64) {
-            let ti = temp[i];
-            let (start, split, end) = (self.offset[i], self.split[i], self.offset[i + 1]);
-            let flow = |range: std::ops::Range<usize>| {
-                row_flow(&self.coef[range.clone()], &self.neighbour[range], temp, ti)
+        let chunk = |base: usize, rate: &mut [f64], cross: &mut [f64], next: &mut [f64]| {
+            let rows = StaticRows {
+                conduction: self,
+                temp,
+                phase,
+                source,
+                dt,
             };
-            let c = flow(split..end);
-            let inv_c = self.inv_capacity[i];
-            if inv_c == 0.0 {
-                return (0.0, c);
-            }
-            (
-                (c + flow(start..split)) * inv_c + source[phase[i] as usize],
-                c,
-            )
+            static_rows(&rows, base, rate, cross, next);
         };
-        sweep_rows(temp, dt, rate, cross, next, row);
+        sweep_chunks(temp.len(), rate, cross, next, chunk);
     }
 
     /// dT/dt of every particle from conduction alone (zero for fixed ones).
