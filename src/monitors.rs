@@ -99,9 +99,8 @@ impl WallSurface {
     /// temperatures on either side, and `heat(j)` summed over the wall's interface particles.
     /// A moving wall's surface changes with every step, and the lists built for one reading
     /// were the largest block allocated beside the running solver (16 to 24 bytes for each
-    /// particle within a support of the interface). Sums are taken in chunks of
-    /// [`CHUNK`](crate::parallel::CHUNK) particles and the chunks added in order, so they do
-    /// not depend on the thread count.
+    /// particle within a support of the interface). Summed by
+    /// [`map_reduce`](crate::parallel::map_reduce): the same bits whatever the thread count.
     pub fn read(
         parts: &Particles,
         cells: &CellList,
@@ -109,7 +108,6 @@ impl WallSurface {
         phase: u16,
         heat: impl Fn(usize) -> f64 + Sync,
     ) -> SurfaceReading {
-        use crate::parallel::CHUNK;
         let n = parts.len();
         // [area, sum g T inside, sum g inside, sum g T outside, sum g outside, heat]
         let of = |i: usize| -> [f64; 6] {
@@ -138,13 +136,7 @@ impl WallSurface {
             }
         };
         let add = |a: [f64; 6], b: [f64; 6]| std::array::from_fn(|k| a[k] + b[k]);
-        let chunk = |c: usize| {
-            (c * CHUNK..n.min((c + 1) * CHUNK))
-                .map(of)
-                .fold([0.0; 6], add)
-        };
-        let chunks: Vec<[f64; 6]> = (0..n.div_ceil(CHUNK)).into_par_iter().map(chunk).collect();
-        let s = chunks.into_iter().fold([0.0; 6], add);
+        let s = crate::parallel::map_reduce(n, [0.0; 6], of, add);
         let mean = |sum: f64, weight: f64| if weight > 0.0 { sum / weight } else { f64::NAN };
         SurfaceReading {
             area: s[0],

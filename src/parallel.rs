@@ -46,6 +46,9 @@ pub fn over_run<A>(
 }
 
 /// `reduce` over `map(i)` for `i in 0..n`; parallel in chunks of [`CHUNK`] when `n` is larger.
+/// Each chunk is folded in index order and the chunks' results are reduced in chunk order, so a
+/// floating-point sum has the same bits whatever the thread count (rayon's own `reduce` splits
+/// by the work stealing, which changed the last digit of a total from run to run).
 pub fn map_reduce<T, M, R>(n: usize, identity: T, map: M, reduce: R) -> T
 where
     T: Send + Sync + Copy,
@@ -53,12 +56,42 @@ where
     R: Fn(T, T) -> T + Sync + Send,
 {
     if n <= CHUNK {
-        (0..n).map(&map).fold(identity, &reduce)
-    } else {
-        (0..n)
-            .into_par_iter()
-            .with_min_len(CHUNK)
+        return (0..n).map(&map).fold(identity, &reduce);
+    }
+    let chunk = |c: usize| {
+        (c * CHUNK..n.min((c + 1) * CHUNK))
             .map(&map)
-            .reduce(|| identity, &reduce)
+            .fold(identity, &reduce)
+    };
+    let partial: Vec<T> = (0..n.div_ceil(CHUNK)).into_par_iter().map(chunk).collect();
+    partial.into_iter().fold(identity, &reduce)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{map_reduce, CHUNK};
+
+    #[test]
+    fn map_reduce_gives_the_same_bits_whatever_the_thread_count() {
+        // Terms of many magnitudes, so the order of the additions shows in the last bits.
+        let n = 37 * CHUNK + 123;
+        let term = |i: usize| ((i * 7919) % 1000) as f64 * 10f64.powi((i % 17) as i32 - 8);
+        let sum = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| map_reduce(n, 0.0, term, |a, b| a + b))
+        };
+        let one = sum(1);
+        for threads in [2, 3, 5, 8] {
+            assert_eq!(sum(threads).to_bits(), one.to_bits(), "{threads} threads");
+        }
+        // And it is the sum (to round-off).
+        let exact: f64 = (0..n).map(term).sum();
+        assert!(
+            (one - exact).abs() <= 1e-12 * exact.abs(),
+            "{one} vs {exact}"
+        );
     }
 }
