@@ -48,6 +48,35 @@ pub struct SurfaceReading {
     pub heat: f64,
 }
 
+/// Particle `i`'s interface weight `V_i g_i` for `phase`'s surface (see the module's notes)
+/// and whether it is the wall's own; `None` where no particle across the interface is within
+/// reach.
+fn interface_weight(
+    parts: &Particles,
+    cells: &CellList,
+    kernel: &(impl Kernel + ?Sized),
+    phase: u16,
+    i: usize,
+) -> Option<(f64, bool)> {
+    let mine = parts.phase[i] == phase;
+    let mut g = [0.0; 3];
+    let mut touches = false;
+    cells.for_each_neighbour(parts, i, |j, d, r2| {
+        if (parts.phase[j] == phase) == mine {
+            return;
+        }
+        touches = true;
+        let s = parts.volume(j) * kernel.dw_dr_over_r(r2.sqrt());
+        for a in 0..3 {
+            g[a] += s * d[a];
+        }
+    });
+    touches.then(|| {
+        let g = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+        (parts.volume(i) * g, mine)
+    })
+}
+
 impl WallSurface {
     pub fn build(
         parts: &Particles,
@@ -58,24 +87,8 @@ impl WallSurface {
         let weights: Vec<(u32, f64, bool)> = (0..parts.len())
             .into_par_iter()
             .filter_map(|i| {
-                let mine = parts.phase[i] == phase;
-                let mut g = [0.0; 3];
-                let mut touches = false;
-                cells.for_each_neighbour(parts, i, |j, d, r2| {
-                    if (parts.phase[j] == phase) == mine {
-                        return;
-                    }
-                    touches = true;
-                    let r = r2.sqrt();
-                    let s = parts.volume(j) * kernel.dw_dr_over_r(r);
-                    for a in 0..3 {
-                        g[a] += s * d[a];
-                    }
-                });
-                touches.then(|| {
-                    let g = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
-                    (i as u32, parts.volume(i) * g, mine)
-                })
+                let (w, mine) = interface_weight(parts, cells, kernel, phase, i)?;
+                Some((i as u32, w, mine))
             })
             .collect();
         let inside: Vec<(u32, f64)> = weights.iter().filter(|w| w.2).map(|w| (w.0, w.1)).collect();
@@ -111,23 +124,9 @@ impl WallSurface {
         let n = parts.len();
         // [area, sum g T inside, sum g inside, sum g T outside, sum g outside, heat]
         let of = |i: usize| -> [f64; 6] {
-            let mine = parts.phase[i] == phase;
-            let mut g = [0.0; 3];
-            let mut touches = false;
-            cells.for_each_neighbour(parts, i, |j, d, r2| {
-                if (parts.phase[j] == phase) == mine {
-                    return;
-                }
-                touches = true;
-                let s = parts.volume(j) * kernel.dw_dr_over_r(r2.sqrt());
-                for a in 0..3 {
-                    g[a] += s * d[a];
-                }
-            });
-            if !touches {
+            let Some((w, mine)) = interface_weight(parts, cells, kernel, phase, i) else {
                 return [0.0; 6];
-            }
-            let w = parts.volume(i) * (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+            };
             let t = parts.temp[i];
             if mine {
                 [w, w * t, w, 0.0, 0.0, heat(i)]
