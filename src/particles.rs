@@ -92,6 +92,11 @@ impl Particles {
         self.phase_heat_cond[self.phase[i] as usize]
     }
 
+    /// Whether some particles are held and some evolve (where held faces can exist).
+    pub fn holds_and_evolves(&self) -> bool {
+        self.evolve.iter().any(|&e| e) && self.evolve.iter().any(|&e| !e)
+    }
+
     /// Heat capacity m cp [J/K].
     pub fn capacity(&self, i: usize) -> f64 {
         self.mass[i] * self.heat_cap(i)

@@ -182,8 +182,7 @@ impl HeldFaces {
         dim: usize,
         near: impl Fn(usize) -> bool + Sync,
     ) -> Option<Self> {
-        let mixed = parts.evolve.iter().any(|&e| e) && parts.evolve.iter().any(|&e| !e);
-        if !mixed {
+        if !parts.holds_and_evolves() {
             return None;
         }
         let (ids, mut face): (Vec<u32>, Vec<([f64; 3], f64)>) = (0..parts.len())
@@ -796,12 +795,8 @@ impl Conduction {
     /// Heat flowing into particle `i` from other phases, `sum_{j not in phase(i)} a_ij (T_j - T_i)` [W].
     #[inline]
     pub fn cross_flow(&self, temp: &[f64], i: usize) -> f64 {
-        let ti = temp[i];
-        let mut q = 0.0;
-        for k in self.split[i]..self.offset[i + 1] {
-            q += self.coef[k] * (temp[self.neighbour[k] as usize] - ti);
-        }
-        q
+        let r = self.split[i]..self.offset[i + 1];
+        row_flow(&self.coef[r.clone()], &self.neighbour[r], temp, temp[i])
     }
 
     /// [`CrossExchange`] of particle `i`; `toward(j)` is `x_j - x_i` (the minimum image).

@@ -485,9 +485,9 @@ impl Solver {
         } else {
             1.0
         };
-        let mixed = self.parts.evolve.iter().any(|&e| e) && self.parts.evolve.iter().any(|&e| !e);
-        self.half_space = (sim.energy_transport && self.is_moving() && mixed)
-            .then(|| HalfSpaceColour::new(&self.kernel, sim.dx, sim.dimension));
+        self.half_space =
+            (sim.energy_transport && self.is_moving() && self.parts.holds_and_evolves())
+                .then(|| HalfSpaceColour::new(&self.kernel, sim.dx, sim.dimension));
         self.held_faces = std::sync::OnceLock::new();
         // Moving particles' pairs come from the neighbour search as each sweep goes.
         self.conduction = if sim.energy_transport && !self.is_moving() {
