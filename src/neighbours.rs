@@ -8,6 +8,7 @@
 use rayon::prelude::*;
 
 use crate::case::Domain;
+use crate::parallel::LANES;
 use crate::particles::Particles;
 
 /// Cells per interaction radius along each axis.
@@ -22,6 +23,41 @@ const SKIN: f64 = 0.05;
 /// runs over them: the distance test becomes a branch-free loop over a cell's contiguous
 /// particles, and the pair term a loop without the test.
 const BATCH: usize = 128;
+
+/// Hits a pass collects with [`CellList::for_each_hits`] before its pair term runs over them
+/// (a particle of a 3D case at h = sqrt(3) dx has about 170 within the radius).
+pub const HITS: usize = 256;
+
+/// For each mask of [`LANES`] bits, the set bits' positions in order (the rest zero): the
+/// radius test's hits appended as one vector store instead of one store per lane.
+const COMPACT: [[u8; LANES]; 1 << LANES] = {
+    let mut t = [[0u8; LANES]; 1 << LANES];
+    let mut m = 0;
+    while m < 1 << LANES {
+        let (mut k, mut l) = (0, 0);
+        while l < LANES {
+            if m & (1 << l) != 0 {
+                t[m][k] = l as u8;
+                k += 1;
+            }
+            l += 1;
+        }
+        m += 1;
+    }
+    t
+};
+
+/// Set bits of each mask of [`LANES`] bits (a table: the baseline instruction set the passes
+/// are also compiled for has no population count).
+const COUNT: [u8; 1 << LANES] = {
+    let mut t = [0u8; 1 << LANES];
+    let mut m = 0;
+    while m < 1 << LANES {
+        t[m] = (m as u32).count_ones() as u8;
+        m += 1;
+    }
+    t
+};
 
 /// The grid is stored densely (a start offset for every cell) while it has at most this many
 /// cells per particle; a sparser grid (a small part in a large domain) stores only its
@@ -545,6 +581,103 @@ impl CellList {
             }
         }
         flush(len, &js, &ds, &r2s);
+    }
+
+    /// Calls `flush(hits, q)` with particle `i`'s candidates closer than `sqrt(r2max)` (itself
+    /// left out), at most [`HITS`] at a time, in the order of the runs (so every pass and run
+    /// sees them in the same order), where `q` is `p` minus the candidates' image shift: a
+    /// hit `j`'s displacement is `q - x_j`. The radius test runs [`LANES`] candidates at a
+    /// time without branches and appends the hits' indices; a pair term then runs over hits
+    /// only (about a fifth of the candidates in 3D) instead of over whole runs with the misses
+    /// switched off. Inlined into the calling pass, so it is compiled for that pass's vector
+    /// units. Requires [`Self::runs_exact`].
+    #[inline(always)]
+    pub fn for_each_hits(
+        &self,
+        i: usize,
+        p: [f64; 3],
+        pos: [&[f64]; 3],
+        r2max: f64,
+        flush: impl FnMut(&[u32], [f64; 3]),
+    ) {
+        self.for_each_hits_in(i, p, pos, r2max, |r| r, 0.0, flush)
+    }
+
+    /// [`Self::for_each_hits`] over a selection of the particles kept in arrays of their own:
+    /// `select` maps a run of sorted particles to the run of selected ones, and `pos` and the
+    /// hits index the selection. Hits have `r^2 > r2min`: 0 leaves out the particle itself
+    /// (and any at its very position), -1 keeps those at its position (a selection that
+    /// does not hold the particle).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    pub fn for_each_hits_in(
+        &self,
+        i: usize,
+        p: [f64; 3],
+        pos: [&[f64]; 3],
+        r2max: f64,
+        select: impl Fn(std::ops::Range<usize>) -> std::ops::Range<usize>,
+        r2min: f64,
+        mut flush: impl FnMut(&[u32], [f64; 3]),
+    ) {
+        let [xs, ys, zs] = pos;
+        let n = xs.len();
+        let (ys, zs) = (&ys[..n], &zs[..n]);
+        let mut hits = [0u32; HITS];
+        let mut len = 0;
+        let mut shift = [0.0f64; 3];
+        for (range, sh) in self.runs(i) {
+            let range = select(range);
+            if sh != shift {
+                if len > 0 {
+                    flush(
+                        &hits[..len],
+                        [p[0] - shift[0], p[1] - shift[1], p[2] - shift[2]],
+                    );
+                    len = 0;
+                }
+                shift = sh;
+            }
+            let q = [p[0] - sh[0], p[1] - sh[1], p[2] - sh[2]];
+            let mut j = range.start;
+            while j < range.end {
+                if len + LANES > HITS {
+                    flush(&hits[..len], q);
+                    len = 0;
+                }
+                if j + LANES <= n {
+                    let live = range.end - j;
+                    let lane = |s: &[f64]| -> [f64; LANES] { s[j..j + LANES].try_into().unwrap() };
+                    let (x, y, z) = (lane(xs), lane(ys), lane(zs));
+                    let mut mask = 0usize;
+                    for l in 0..LANES {
+                        let d = [q[0] - x[l], q[1] - y[l], q[2] - z[l]];
+                        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                        mask |= usize::from((r2 < r2max) & (r2 > r2min) & (l < live)) << l;
+                    }
+                    // The hits' lanes, first to last, written as one vector.
+                    let lanes = &COMPACT[mask];
+                    let out: &mut [u32; LANES] = (&mut hits[len..len + LANES]).try_into().unwrap();
+                    for (o, &l) in out.iter_mut().zip(lanes) {
+                        *o = j as u32 + l as u32;
+                    }
+                    len += COUNT[mask] as usize;
+                    j += LANES;
+                } else {
+                    let d = [q[0] - xs[j], q[1] - ys[j], q[2] - zs[j]];
+                    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                    hits[len] = j as u32;
+                    len += usize::from((r2 < r2max) & (r2 > r2min));
+                    j += 1;
+                }
+            }
+        }
+        if len > 0 {
+            flush(
+                &hits[..len],
+                [p[0] - shift[0], p[1] - shift[1], p[2] - shift[2]],
+            );
+        }
     }
 
     /// Whether [`Self::runs`] may be used: each candidate's displacement is then

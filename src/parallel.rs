@@ -6,8 +6,9 @@ use rayon::prelude::*;
 /// Particles per parallel task: below one chunk a pass stays on the calling thread.
 pub const CHUNK: usize = 4096;
 
-/// Pair sums kept per lane by the passes that run over whole runs of neighbour candidates
-/// (`CellList::runs`): eight lanes fill an AVX-512 register of f64, two of AVX2.
+/// Pair sums kept per lane by the passes that gather their neighbours' fields a chunk of
+/// hits at a time (`CellList::for_each_hits`): eight lanes fill an AVX-512 register of f64,
+/// two of AVX2.
 pub const LANES: usize = 8;
 
 /// The lanes' sums added pairwise in one fixed order, so a pass gives the same bits whatever
@@ -17,32 +18,36 @@ pub fn lane_sum(acc: &[f64; LANES]) -> f64 {
     ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]))
 }
 
-/// Walks the candidates `range` (of arrays `len` long) [`LANES`] at a time: `chunk(acc, j,
-/// live)` for each whole chunk from `j`, the last one with only `live` lanes in the run (the
-/// lanes past its end read the next particles, to be switched off), and `tail(acc, lane, j)`
-/// one candidate at a time where a chunk would pass the arrays' end.
-///
-/// Used by the wall pass only: the closures must be inlined into the calling pass, which is
-/// compiled for the processor's vector units, and one the inliner leaves out of line is built
-/// for the baseline. Continuity's chunk loop put through this helper ran three times slower so
-/// (and as a macro 5 to 10 % slower, by layout), which is why the continuity, force and energy
-/// passes keep their own copies of this loop.
+/// A chunk of at most [`LANES`] hits as lane indices, the last hit repeated in the lanes past
+/// the chunk's end (they are switched off, and read a particle that exists).
 #[inline(always)]
-pub fn over_run<A>(
-    acc: &mut A,
-    range: std::ops::Range<usize>,
-    len: usize,
-    mut chunk: impl FnMut(&mut A, usize, usize),
-    mut tail: impl FnMut(&mut A, usize, usize),
-) {
-    let mut j = range.start;
-    while j < range.end && j + LANES <= len {
-        chunk(acc, j, range.end - j);
-        j += LANES;
+pub fn chunk_lanes(chunk: &[u32]) -> [usize; LANES] {
+    let last = chunk.len() - 1;
+    let mut js = [0usize; LANES];
+    for (l, j) in js.iter_mut().enumerate() {
+        *j = chunk[l.min(last)] as usize;
     }
-    for (l, j) in (j..range.end).enumerate() {
-        tail(acc, l, j);
+    js
+}
+
+/// The lanes' values of one single-precision field, widened.
+#[inline(always)]
+pub fn gather_wide(s: &[f32], js: &[usize; LANES]) -> [f64; LANES] {
+    let mut out = [0.0; LANES];
+    for (o, &j) in out.iter_mut().zip(js) {
+        *o = s[j] as f64;
     }
+    out
+}
+
+/// The lanes' values of one field.
+#[inline(always)]
+pub fn gather<T: Copy + Default>(s: &[T], js: &[usize; LANES]) -> [T; LANES] {
+    let mut out = [T::default(); LANES];
+    for (o, &j) in out.iter_mut().zip(js) {
+        *o = s[j];
+    }
+    out
 }
 
 /// `reduce` over `map(i)` for `i in 0..n`; parallel in chunks of [`CHUNK`] when `n` is larger.

@@ -21,7 +21,7 @@ use rayon::prelude::*;
 
 use crate::kernel::Kernel;
 use crate::neighbours::CellList;
-use crate::parallel::{lane_sum, CHUNK, LANES};
+use crate::parallel::{chunk_lanes, gather, lane_sum, CHUNK, LANES};
 use crate::particles::Particles;
 
 /// Pair coefficients of the energy equation, row by particle.
@@ -1132,9 +1132,10 @@ fn lanes_of_phase(phases: &[u16; LANES], table: &[f64]) -> [f64; LANES] {
     std::array::from_fn(|l| table[phases[l] as usize])
 }
 
-/// [`MovingConduction::flows`] over the runs of `i`'s candidates, [`LANES`] at a time, each
-/// lane with its own sums added in a fixed order; compiled per instruction set (chosen at run
-/// time), every version with the same bits (no fused multiply-adds).
+/// [`MovingConduction::flows`] over `i`'s neighbours, the hits of the radius test
+/// ([`CellList::for_each_hits`]) gathered [`LANES`] at a time, each lane with its own sums
+/// added in a fixed order; compiled per instruction set (chosen at run time), every version
+/// with the same bits (no fused multiply-adds).
 #[multiversion::multiversion(targets("x86_64+avx512f", "x86_64+avx2"))]
 fn flows_of<K: Kernel + ?Sized>(
     cells: &CellList,
@@ -1145,20 +1146,17 @@ fn flows_of<K: Kernel + ?Sized>(
     me: &FlowParticle,
 ) -> (f64, f64) {
     let (mut own, mut cross) = ([0.0f64; LANES], [0.0f64; LANES]);
-    for (range, sh) in cells.runs(i) {
-        let q = [me.p[0] - sh[0], me.p[1] - sh[1], me.p[2] - sh[2]];
-        let mut j = range.start;
-        while j < range.end && j + LANES <= p.x.len() {
-            let live = range.end - j;
-            let lanes = |s: &[f64]| -> [f64; LANES] { s[j..j + LANES].try_into().unwrap() };
-            let (xj, yj, zj) = (lanes(&p.x), lanes(&p.y), lanes(&p.z));
-            let phj: [u16; LANES] = p.phase[j..j + LANES].try_into().unwrap();
-            let (tj, kj, mj, rj) = (
-                lanes(&p.temp),
-                lanes_of_phase(&phj, &p.phase_heat_cond),
-                lanes(&p.mass),
-                lanes(&p.rho),
-            );
+    let n = p.x.len();
+    let (temp, mass, rho, phase) = (&p.temp[..n], &p.mass[..n], &p.rho[..n], &p.phase[..n]);
+    cells.for_each_hits(i, me.p, [&p.x, &p.y, &p.z], k.r2max, |hits, q| {
+        for chunk in hits.chunks(LANES) {
+            let live = chunk.len();
+            let js = chunk_lanes(chunk);
+            let g = |s: &[f64]| gather(s, &js);
+            let (xj, yj, zj) = (g(&p.x[..n]), g(&p.y[..n]), g(&p.z[..n]));
+            let (tj, mj, rj) = (g(temp), g(mass), g(rho));
+            let phj = gather(phase, &js);
+            let kj = lanes_of_phase(&phj, &p.phase_heat_cond);
             for l in 0..LANES {
                 let (o, c) = flow_term(
                     kernel,
@@ -1175,24 +1173,8 @@ fn flows_of<K: Kernel + ?Sized>(
                 own[l] += if on { o } else { 0.0 };
                 cross[l] += if on { c } else { 0.0 };
             }
-            j += LANES;
         }
-        for (l, j) in (j..range.end).enumerate() {
-            let (o, c) = flow_term(
-                kernel,
-                k,
-                me,
-                [q[0] - p.x[j], q[1] - p.y[j], q[2] - p.z[j]],
-                p.temp[j],
-                p.phase[j],
-                p.heat_cond(j),
-                p.mass[j],
-                p.rho[j],
-            );
-            own[l] += o;
-            cross[l] += c;
-        }
-    }
+    });
     (lane_sum(&own), lane_sum(&cross))
 }
 

@@ -12,7 +12,7 @@ use rayon::prelude::*;
 use crate::case::{Case, PhaseKind, Viscosity};
 use crate::kernel::Kernel;
 use crate::neighbours::CellList;
-use crate::parallel::{lane_sum, over_run, LANES};
+use crate::parallel::{chunk_lanes, gather, gather_wide, lane_sum, LANES};
 use crate::particles::Particles;
 
 const GAMMA: f64 = 7.0;
@@ -193,9 +193,9 @@ impl RunFields<'_> {
     }
 }
 
-/// One candidate's continuity term: `rho_i V_j (v_i - v_j) . grad W`, minus the density
-/// diffusion `dh V_j psi_ji . grad W` of fluid neighbours (see `Fluid::continuity`); zero
-/// outside the radius and for the particle itself. `c`: rho_i, v_i (3), rho_0, rho_0 / B,
+/// One neighbour's continuity term: `rho_i V_j (v_i - v_j) . grad W`, minus the density
+/// diffusion `dh V_j psi_ji . grad W` of fluid neighbours (see `Fluid::continuity`), for a
+/// displacement `d` within the radius and not zero. `c`: rho_i, v_i (3), rho_0, rho_0 / B,
 /// 2 dh, gravity (3).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
@@ -207,7 +207,6 @@ fn continuity_term<K: Kernel + ?Sized>(
     vol: f64,
     fluid_j: bool,
     rho_j: f64,
-    r2max: f64,
 ) -> f64 {
     let dv = if fluid_j { vol } else { 0.0 };
     let [rho_i, vxi, vyi, vzi, rho0, rob, dh2, gx, gy, gz] = c;
@@ -215,17 +214,14 @@ fn continuity_term<K: Kernel + ?Sized>(
     let g = k.dw_dr_over_r(r2.sqrt());
     let vr = (vxi - v[0]) * d[0] + (vyi - v[1]) * d[1] + (vzi - v[2]) * d[2];
     let hydro = rho0 * hydrostatic_series(-rob * (gx * d[0] + gy * d[1] + gz * d[2]));
-    let t = g * (rho_i * vol * vr - dh2 * dv * ((rho_j - rho_i) - hydro));
-    if r2 < r2max && r2 > 0.0 {
-        t
-    } else {
-        0.0
-    }
+    g * (rho_i * vol * vr - dh2 * dv * ((rho_j - rho_i) - hydro))
 }
 
-/// Density rate of fluid particle `i` over the runs of its candidates. Compiled for the
-/// vector units the processor has (chosen once at run time); every version adds the same
-/// terms in the same order (no fused multiply-adds), so all give the same bits.
+/// Density rate of fluid particle `i` over its neighbours: the hits of the radius test
+/// ([`CellList::for_each_hits`]), gathered [`LANES`] at a time, the k-th hit into lane
+/// k mod LANES. Compiled for the vector units the processor has (chosen once at run time);
+/// every version adds the same terms in the same order (no fused multiply-adds), so all give
+/// the same bits.
 #[multiversion::multiversion(targets("x86_64+avx512f", "x86_64+avx2"))]
 fn continuity_of<K: Kernel + ?Sized>(
     cells: &CellList,
@@ -238,62 +234,60 @@ fn continuity_of<K: Kernel + ?Sized>(
 ) -> f64 {
     let f = &f.trimmed();
     let mut acc = [0.0f64; LANES];
-    for (range, sh) in cells.runs(i) {
-        let q = [p[0] - sh[0], p[1] - sh[1], p[2] - sh[2]];
-        continuity_run(kernel, f, range, q, c, r2max, &mut acc);
-    }
+    cells.for_each_hits(i, p, [f.x, f.y, f.z], r2max, |hits, q| {
+        let [qx, qy, qz] = q;
+        for chunk in hits.chunks(LANES) {
+            let live = chunk.len();
+            let js = chunk_lanes(chunk);
+            let g = |s: &[f64]| gather(s, &js);
+            let fields = [
+                g(f.x),
+                g(f.y),
+                g(f.z),
+                g(f.vx),
+                g(f.vy),
+                g(f.vz),
+                g(f.volume),
+                g(f.rho),
+            ];
+            continuity_chunk(
+                kernel,
+                c,
+                [qx, qy, qz],
+                fields,
+                gather(f.fluid, &js),
+                live,
+                &mut acc,
+            );
+        }
+    });
     lane_sum(&acc)
 }
 
-/// Adds the continuity terms of the candidates `range` (displacements from `q`) to the lane
-/// sums, [`LANES`] at a time.
+/// Adds one chunk of gathered hits' continuity terms to the lane sums (lanes from `live` on
+/// switched off). Fields: x, y, z, vx, vy, vz, volume, rho.
 #[inline(always)]
-fn continuity_run<K: Kernel + ?Sized>(
+fn continuity_chunk<K: Kernel + ?Sized>(
     kernel: &K,
-    f: &RunFields,
-    range: std::ops::Range<usize>,
-    q: [f64; 3],
     c: [f64; 10],
-    r2max: f64,
+    q: [f64; 3],
+    f: [[f64; LANES]; 8],
+    fluid: [bool; LANES],
+    live: usize,
     acc: &mut [f64; LANES],
 ) {
-    let [qx, qy, qz] = q;
-    let mut j = range.start;
-    // Whole chunks of LANES, the last one with the lanes past the run's end switched off (they
-    // read the next particles, which exist unless the run ends the arrays).
-    while j < range.end && j + LANES <= f.x.len() {
-        let live = range.end - j;
-        let lanes = |s: &[f64]| -> [f64; LANES] { s[j..j + LANES].try_into().unwrap() };
-        let (xj, yj, zj) = (lanes(f.x), lanes(f.y), lanes(f.z));
-        let (vxj, vyj, vzj) = (lanes(f.vx), lanes(f.vy), lanes(f.vz));
-        let (volj, rj) = (lanes(f.volume), lanes(f.rho));
-        let fj: [bool; LANES] = f.fluid[j..j + LANES].try_into().unwrap();
-        for l in 0..LANES {
-            let t = continuity_term(
-                kernel,
-                c,
-                [qx - xj[l], qy - yj[l], qz - zj[l]],
-                [vxj[l], vyj[l], vzj[l]],
-                volj[l],
-                fj[l],
-                rj[l],
-                r2max,
-            );
-            acc[l] += if l < live { t } else { 0.0 };
-        }
-        j += LANES;
-    }
-    for (a, j) in acc.iter_mut().zip(j..range.end) {
-        *a += continuity_term(
+    let [xj, yj, zj, vxj, vyj, vzj, volj, rj] = f;
+    for l in 0..LANES {
+        let t = continuity_term(
             kernel,
             c,
-            [qx - f.x[j], qy - f.y[j], qz - f.z[j]],
-            [f.vx[j], f.vy[j], f.vz[j]],
-            f.volume[j],
-            f.fluid[j],
-            f.rho[j],
-            r2max,
+            [q[0] - xj[l], q[1] - yj[l], q[2] - zj[l]],
+            [vxj[l], vyj[l], vzj[l]],
+            volj[l],
+            fluid[l],
+            rj[l],
         );
+        acc[l] += if l < live { t } else { 0.0 };
     }
 }
 
@@ -427,17 +421,19 @@ fn wall_term<K: Kernel + ?Sized>(
     ]
 }
 
-/// `sum term(d, live, a, b, v)` over the gathered particles among the runs of particle `i`'s
-/// candidates (`d = p - x_j`, the two scalars and velocity the gather holds, `live` false for
-/// the lanes past a run's end), [`LANES`] at a time, each lane summed on its own and the lanes
-/// added in a fixed order; compiled per instruction set like `continuity_of`, with the same
-/// bits from every version. The wall states and the wall guard both sum this way.
+/// `sum term(d, live, a, b, v)` over the gathered particles within `sqrt(r2max)` of particle
+/// `i` (`d = p - x_j`, the two scalars and velocity the gather holds, `live` false for the
+/// lanes past the last hit), the hits of the radius test [`LANES`] at a time, each lane summed
+/// on its own and the lanes added in a fixed order; compiled per instruction set like
+/// `continuity_of`, with the same bits from every version. The wall states and the wall guard
+/// both sum this way.
 #[multiversion::multiversion(targets("x86_64+avx512f", "x86_64+avx2"))]
 fn gathered_sums_of<const N: usize, T>(
     cells: &CellList,
     f: &Gathered,
     i: usize,
     p: [f64; 3],
+    r2max: f64,
     term: &T,
 ) -> [f64; N]
 where
@@ -447,48 +443,30 @@ where
     let (x, y, z, sa, sb) = (&f.x[..n], &f.y[..n], &f.z[..n], &f.a[..n], &f.b[..n]);
     let (vx, vy, vz) = (&f.vx[..n], &f.vy[..n], &f.vz[..n]);
     let mut acc = [[0.0f64; LANES]; N];
-    for (range, sh) in cells.runs(i) {
-        let q = [p[0] - sh[0], p[1] - sh[1], p[2] - sh[2]];
-        over_run(
-            &mut acc,
-            f.of(range),
-            n,
-            |acc, j, live| {
-                let lanes = |s: &[f64]| -> [f64; LANES] { s[j..j + LANES].try_into().unwrap() };
-                let wide = |s: &[f32]| -> [f64; LANES] {
-                    let s: &[f32; LANES] = s[j..j + LANES].try_into().unwrap();
-                    s.map(f64::from)
-                };
-                let (xj, yj, zj) = (lanes(x), lanes(y), lanes(z));
-                let (aj, bj) = (wide(sa), wide(sb));
-                let (vxj, vyj, vzj) = (wide(vx), wide(vy), wide(vz));
-                for l in 0..LANES {
-                    let t = term(
-                        [q[0] - xj[l], q[1] - yj[l], q[2] - zj[l]],
-                        l < live,
-                        aj[l],
-                        bj[l],
-                        [vxj[l], vyj[l], vzj[l]],
-                    );
-                    for (a, t) in acc.iter_mut().zip(t) {
-                        a[l] += t;
-                    }
-                }
-            },
-            |acc, l, j| {
+    let select = |r: std::ops::Range<usize>| f.of(r);
+    cells.for_each_hits_in(i, p, [x, y, z], r2max, select, -1.0, |hits, q| {
+        for chunk in hits.chunks(LANES) {
+            let live = chunk.len();
+            let js = chunk_lanes(chunk);
+            let g = |s: &[f64]| gather(s, &js);
+            let w = |s: &[f32]| gather_wide(s, &js);
+            let (xj, yj, zj) = (g(x), g(y), g(z));
+            let (aj, bj) = (w(sa), w(sb));
+            let (vxj, vyj, vzj) = (w(vx), w(vy), w(vz));
+            for l in 0..LANES {
                 let t = term(
-                    [q[0] - x[j], q[1] - y[j], q[2] - z[j]],
-                    true,
-                    sa[j] as f64,
-                    sb[j] as f64,
-                    [vx[j] as f64, vy[j] as f64, vz[j] as f64],
+                    [q[0] - xj[l], q[1] - yj[l], q[2] - zj[l]],
+                    l < live,
+                    aj[l],
+                    bj[l],
+                    [vxj[l], vyj[l], vzj[l]],
                 );
                 for (a, t) in acc.iter_mut().zip(t) {
                     a[l] += t;
                 }
-            },
-        );
-    }
+            }
+        }
+    });
     acc.map(|a| lane_sum(&a))
 }
 
@@ -577,9 +555,9 @@ struct ForceParticle {
     mu: f64,
 }
 
-/// One candidate's acceleration terms on `i` (see `Fluid::rates_pairs`): symmetric pressure
+/// One neighbour's acceleration terms on `i` (see `Fluid::rates_pairs`): symmetric pressure
 /// gradient, Morris viscosity (a wall takes the fluid's viscosity), Monaghan's artificial
-/// viscosity on approaching pairs; zero outside the radius and for `i` itself.
+/// viscosity on approaching pairs, for a displacement within the radius and not zero.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn force_term<K: Kernel + ?Sized>(
@@ -597,8 +575,8 @@ fn force_term<K: Kernel + ?Sized>(
     let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
     // The kernel's division, 1 / (r^2 + eta^2) and the mean density's division as one (the
     // divider is the busiest unit in the wide loop): with
-    // `inv = 1 / (den (r^2 + eta^2) (rho_i + rho_j))`, `g = num / den` and so on. At r = 0
-    // `inv` is infinite; that lane is the particle itself and is switched off below.
+    // `inv = 1 / (den (r^2 + eta^2) (rho_i + rho_j))`, `g = num / den` and so on (r > 0:
+    // the particle itself is not among the hits).
     let (num, den) = kernel.dw_dr_over_r_parts(r2.sqrt());
     let r2e = r2 + k.eta2;
     let rho_sum = me.rho + rho_j;
@@ -615,22 +593,52 @@ fn force_term<K: Kernel + ?Sized>(
     let pterm = (me.pressure + p_j) * me.neg_inv_rho;
     let art = rho_j * k.av2 * vr.min(0.0) * den * inv;
     let s = (vol * (pterm + art)) * g;
-    let keep = r2 < k.r2max && r2 > 0.0;
-    let t = [
+    [
         s * d[0] + visc * vij[0],
         s * d[1] + visc * vij[1],
         s * d[2] + visc * vij[2],
-    ];
-    if keep {
-        t
-    } else {
-        [0.0; 3]
+    ]
+}
+
+/// Adds one chunk of gathered hits' force terms to the lane sums (lanes from `live` on
+/// switched off). Fields: x, y, z, volume, pressure, viscosity, density.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn force_chunk<K: Kernel + ?Sized>(
+    kernel: &K,
+    k: &ForceConstants,
+    me: &ForceParticle,
+    q: [f64; 3],
+    f: [[f64; LANES]; 7],
+    fluid: [bool; LANES],
+    v: [[f64; 3]; LANES],
+    live: usize,
+    acc: &mut [[f64; LANES]; 3],
+) {
+    let [xj, yj, zj, volj, pj, muj, rhoj] = f;
+    for l in 0..LANES {
+        let t = force_term(
+            kernel,
+            k,
+            me,
+            [q[0] - xj[l], q[1] - yj[l], q[2] - zj[l]],
+            volj[l],
+            pj[l],
+            muj[l],
+            fluid[l],
+            v[l],
+            rhoj[l],
+        );
+        let t = if l < live { t } else { [0.0; 3] };
+        for a in 0..3 {
+            acc[a][l] += t[a];
+        }
     }
 }
 
-/// Acceleration of fluid particle `i` from its neighbours (gravity apart), over the runs of
-/// its candidates, [`LANES`] at a time; compiled per instruction set like `continuity_of`,
-/// with the same bits from every version.
+/// Acceleration of fluid particle `i` from its neighbours (gravity apart), over the hits of
+/// the radius test gathered [`LANES`] at a time as in `continuity_of`; compiled per
+/// instruction set like it, with the same bits from every version.
 #[multiversion::multiversion(targets("x86_64+avx512f", "x86_64+avx2"))]
 fn rates_of<K: Kernel + ?Sized>(
     cells: &CellList,
@@ -642,59 +650,24 @@ fn rates_of<K: Kernel + ?Sized>(
 ) -> [f64; 3] {
     let f = &f.trimmed();
     let mut acc = [[0.0f64; LANES]; 3];
-    for (range, sh) in cells.runs(i) {
-        let q = [me.p[0] - sh[0], me.p[1] - sh[1], me.p[2] - sh[2]];
-        let mut j = range.start;
-        let mut add = |l: usize, t: [f64; 3]| {
-            for a in 0..3 {
-                acc[a][l] += t[a];
-            }
-        };
-        while j < range.end && j + LANES <= f.x.len() {
-            let live = range.end - j;
-            let lanes = |s: &[f64]| -> [f64; LANES] { s[j..j + LANES].try_into().unwrap() };
-            let (xj, yj, zj) = (lanes(f.x), lanes(f.y), lanes(f.z));
-            let (volj, pj, muj, rhoj) = (
-                lanes(f.volume),
-                lanes(f.pressure),
-                lanes(f.viscosity),
-                lanes(f.density),
-            );
-            let fl: [bool; LANES] = f.fluid[j..j + LANES].try_into().unwrap();
-            let vj: [[f64; 3]; LANES] = f.velocity[j..j + LANES].try_into().unwrap();
-            for l in 0..LANES {
-                let t = force_term(
-                    kernel,
-                    k,
-                    me,
-                    [q[0] - xj[l], q[1] - yj[l], q[2] - zj[l]],
-                    volj[l],
-                    pj[l],
-                    muj[l],
-                    fl[l],
-                    vj[l],
-                    rhoj[l],
-                );
-                add(l, if l < live { t } else { [0.0; 3] });
-            }
-            j += LANES;
+    cells.for_each_hits(i, me.p, [f.x, f.y, f.z], k.r2max, |hits, q| {
+        for chunk in hits.chunks(LANES) {
+            let live = chunk.len();
+            let js = chunk_lanes(chunk);
+            let g = |s: &[f64]| gather(s, &js);
+            let fields = [
+                g(f.x),
+                g(f.y),
+                g(f.z),
+                g(f.volume),
+                g(f.pressure),
+                g(f.viscosity),
+                g(f.density),
+            ];
+            let (fl, vj) = (gather(f.fluid, &js), gather(f.velocity, &js));
+            force_chunk(kernel, k, me, q, fields, fl, vj, live, &mut acc);
         }
-        for (l, j) in (j..range.end).enumerate() {
-            let t = force_term(
-                kernel,
-                k,
-                me,
-                [q[0] - f.x[j], q[1] - f.y[j], q[2] - f.z[j]],
-                f.volume[j],
-                f.pressure[j],
-                f.viscosity[j],
-                f.fluid[j],
-                f.velocity[j],
-                f.density[j],
-            );
-            add(l, t);
-        }
-    }
+    });
     [lane_sum(&acc[0]), lane_sum(&acc[1]), lane_sum(&acc[2])]
 }
 
@@ -926,6 +899,7 @@ impl Fluid {
                         fields,
                         i,
                         parts.position(i),
+                        r2max,
                         &term,
                     ))
                 } else {
@@ -1045,7 +1019,7 @@ impl Fluid {
                 }
                 let s = if runs {
                     let term = |d, live, vol, _, v| guard_term(kernel, d, r2max, live, vol, v);
-                    gathered_sums_of(cells, walls, i, p.position(i), &term)
+                    gathered_sums_of(cells, walls, i, p.position(i), r2max, &term)
                 } else {
                     let mut s = [0.0; 7];
                     cells.for_each_neighbour(p, i, |j, r, _| {
