@@ -547,6 +547,29 @@ impl CellList {
                 || (!self.periodic[a] && self.n[a] <= 2 * SUB + 1)
         }));
         let p = parts.position(i);
+        let (xs, ys, zs) = (&parts.x[..], &parts.y[..], &parts.z[..]);
+        if self.runs_exact() {
+            // The radius test over whole runs, vectorised; the same displacements, in the
+            // same order, as the loop below.
+            self.for_each_hits_in(
+                i,
+                p,
+                [xs, ys, zs],
+                r2max,
+                |r| r,
+                -1.0,
+                |hits, q| {
+                    for &j in hits {
+                        let j = j as usize;
+                        if j != i {
+                            let d = [q[0] - xs[j], q[1] - ys[j], q[2] - zs[j]];
+                            f(j, d, d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+                        }
+                    }
+                },
+            );
+            return;
+        }
         // Moving particles may have crossed a periodic boundary since the sort, which the
         // per-cell image shifts do not know: they take the minimum image per pair.
         let per_pair = !self.runs_exact();
@@ -559,7 +582,6 @@ impl CellList {
                 f(js[k] as usize, ds[k], r2s[k]);
             }
         };
-        let (xs, ys, zs) = (&parts.x[..], &parts.y[..], &parts.z[..]);
         for (range, [sx, sy, sz]) in self.walk(i) {
             // p - (q + shift), the shift taking q to its image next to p.
             let (px, py, pz) = (p[0] - sx, p[1] - sy, p[2] - sz);
