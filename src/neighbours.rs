@@ -608,7 +608,7 @@ impl CellList {
     /// Calls `flush(hits, q)` with particle `i`'s candidates closer than `sqrt(r2max)` (itself
     /// left out), at most [`HITS`] at a time, in the order of the runs (so every pass and run
     /// sees them in the same order), where `q` is `p` minus the candidates' image shift: a
-    /// hit `j`'s displacement is `q - x_j`. The radius test runs [`LANES`] candidates at a
+    /// hit `j`'s displacement is `q - x_j`, and every hit is below `pos[0].len()`. The radius test runs [`LANES`] candidates at a
     /// time without branches and appends the hits' indices; a pair term then runs over hits
     /// only (about a fifth of the candidates in 3D) instead of over whole runs with the misses
     /// switched off. Inlined into the calling pass, so it is compiled for that pass's vector

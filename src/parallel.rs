@@ -31,21 +31,34 @@ pub fn chunk_lanes(chunk: &[u32]) -> [usize; LANES] {
 }
 
 /// The lanes' values of one single-precision field, widened.
+///
+/// # Safety
+/// As [`gather`].
 #[inline(always)]
-pub fn gather_wide(s: &[f32], js: &[usize; LANES]) -> [f64; LANES] {
+pub unsafe fn gather_wide(s: &[f32], js: &[usize; LANES]) -> [f64; LANES] {
+    debug_assert!(js.iter().all(|&j| j < s.len()));
     let mut out = [0.0; LANES];
     for (o, &j) in out.iter_mut().zip(js) {
-        *o = s[j] as f64;
+        // SAFETY: the caller's.
+        *o = unsafe { *s.get_unchecked(j) } as f64;
     }
     out
 }
 
 /// The lanes' values of one field.
+///
+/// # Safety
+/// Every index in `js` is below `s.len()`. The passes gather hits of
+/// `CellList::for_each_hits`, which are below the length of the positions it tested, from
+/// fields cut to that length: a bounds check per field and lane (88 compares and branches a
+/// chunk in the force pass) would cost more than the loads.
 #[inline(always)]
-pub fn gather<T: Copy + Default>(s: &[T], js: &[usize; LANES]) -> [T; LANES] {
+pub unsafe fn gather<T: Copy + Default>(s: &[T], js: &[usize; LANES]) -> [T; LANES] {
+    debug_assert!(js.iter().all(|&j| j < s.len()));
     let mut out = [T::default(); LANES];
     for (o, &j) in out.iter_mut().zip(js) {
-        *o = s[j];
+        // SAFETY: the caller's.
+        *o = unsafe { *s.get_unchecked(j) };
     }
     out
 }

@@ -554,19 +554,25 @@ struct StaticRows<'a> {
 fn static_rows(s: &StaticRows, base: usize, rate: &mut [f64], cross: &mut [f64], next: &mut [f64]) {
     let c = s.conduction;
     let temp = s.temp;
+    // Every neighbour index is below the row count (see `row_flow`).
+    assert!(
+        temp.len() >= c.inv_capacity.len(),
+        "temperatures for every row"
+    );
     for k in 0..rate.len() {
         let i = base + k;
         let ti = temp[i];
         let (start, split, end) = (c.offset[i], c.split[i], c.offset[i + 1]);
-        let flow = |range: std::ops::Range<usize>| {
-            row_flow(&c.coef[range.clone()], &c.neighbour[range], temp, ti)
-        };
-        let x = flow(split..end);
+        // SAFETY: the neighbours are below the row count, checked against temp.len() above.
+        let x = unsafe { row_flow(&c.coef[split..end], &c.neighbour[split..end], temp, ti) };
         let inv_c = c.inv_capacity[i];
         let r = if inv_c == 0.0 {
             0.0
         } else {
-            (x + flow(start..split)) * inv_c + s.source[s.phase[i] as usize]
+            // SAFETY: as for `x`.
+            let own =
+                unsafe { row_flow(&c.coef[start..split], &c.neighbour[start..split], temp, ti) };
+            (x + own) * inv_c + s.source[s.phase[i] as usize]
         };
         rate[k] = r;
         cross[k] = x;
@@ -580,8 +586,16 @@ const ROW_SUMS: usize = 4;
 
 /// `sum_k coef[k] (temp[neighbour[k]] - ti)` in [`ROW_SUMS`] interleaved partial sums, added in
 /// one fixed order (the same bits whatever the thread count).
+///
+/// # Safety
+/// Every `neighbour[k]` is below `temp.len()`: the temperatures are read without a bounds check
+/// each (a compare and branch per pair was a quarter of the sweep at rest). A [`Conduction`]'s
+/// neighbours are particle indices below its row count ([`Conduction::build`]), so callers
+/// check `temp.len()` against that once.
 #[inline(always)]
-fn row_flow(coef: &[f64], neighbour: &[u32], temp: &[f64], ti: f64) -> f64 {
+unsafe fn row_flow(coef: &[f64], neighbour: &[u32], temp: &[f64], ti: f64) -> f64 {
+    debug_assert!(neighbour.iter().all(|&j| (j as usize) < temp.len()));
+    let t = |j: u32| unsafe { *temp.get_unchecked(j as usize) };
     let mut sums = [0.0f64; ROW_SUMS];
     let (coef_blocks, nb_blocks) = (
         coef.chunks_exact(ROW_SUMS),
@@ -590,11 +604,11 @@ fn row_flow(coef: &[f64], neighbour: &[u32], temp: &[f64], ti: f64) -> f64 {
     let (coef_rest, nb_rest) = (coef_blocks.remainder(), nb_blocks.remainder());
     for (a, j) in coef_blocks.zip(nb_blocks) {
         for l in 0..ROW_SUMS {
-            sums[l] += a[l] * (temp[j[l] as usize] - ti);
+            sums[l] += a[l] * (t(j[l]) - ti);
         }
     }
     for (l, (a, &j)) in coef_rest.iter().zip(nb_rest).enumerate() {
-        sums[l] += a * (temp[j as usize] - ti);
+        sums[l] += a * (t(j) - ti);
     }
     (sums[0] + sums[1]) + (sums[2] + sums[3])
 }
@@ -796,7 +810,12 @@ impl Conduction {
     #[inline]
     pub fn cross_flow(&self, temp: &[f64], i: usize) -> f64 {
         let r = self.split[i]..self.offset[i + 1];
-        row_flow(&self.coef[r.clone()], &self.neighbour[r], temp, temp[i])
+        assert!(
+            temp.len() >= self.inv_capacity.len(),
+            "temperatures for every row"
+        );
+        // SAFETY: the neighbours are below the row count, checked against temp.len() above.
+        unsafe { row_flow(&self.coef[r.clone()], &self.neighbour[r], temp, temp[i]) }
     }
 
     /// [`CrossExchange`] of particle `i`; `toward(j)` is `x_j - x_i` (the minimum image).
@@ -1152,10 +1171,12 @@ fn flows_of<K: Kernel + ?Sized>(
         for chunk in hits.chunks(LANES) {
             let live = chunk.len();
             let js = chunk_lanes(chunk);
-            let g = |s: &[f64]| gather(s, &js);
+            // SAFETY: the hits are below the positions' length, and every field is cut to it.
+            let g = |s: &[f64]| unsafe { gather(s, &js) };
             let (xj, yj, zj) = (g(&p.x[..n]), g(&p.y[..n]), g(&p.z[..n]));
             let (tj, mj, rj) = (g(temp), g(mass), g(rho));
-            let phj = gather(phase, &js);
+            // SAFETY: as for `g`.
+            let phj = unsafe { gather(phase, &js) };
             let kj = lanes_of_phase(&phj, &p.phase_heat_cond);
             for l in 0..LANES {
                 let (o, c) = flow_term(

@@ -239,7 +239,8 @@ fn continuity_of<K: Kernel + ?Sized>(
         for chunk in hits.chunks(LANES) {
             let live = chunk.len();
             let js = chunk_lanes(chunk);
-            let g = |s: &[f64]| gather(s, &js);
+            // SAFETY: the hits are below the positions' length, and every field is cut to it.
+            let g = |s: &[f64]| unsafe { gather(s, &js) };
             let fields = [
                 g(f.x),
                 g(f.y),
@@ -255,7 +256,8 @@ fn continuity_of<K: Kernel + ?Sized>(
                 c,
                 [qx, qy, qz],
                 fields,
-                gather(f.fluid, &js),
+                // SAFETY: as for `g`.
+                unsafe { gather(f.fluid, &js) },
                 live,
                 &mut acc,
             );
@@ -448,8 +450,9 @@ where
         for chunk in hits.chunks(LANES) {
             let live = chunk.len();
             let js = chunk_lanes(chunk);
-            let g = |s: &[f64]| gather(s, &js);
-            let w = |s: &[f32]| gather_wide(s, &js);
+            // SAFETY: the hits are below the positions' length, and every field is cut to it.
+            let g = |s: &[f64]| unsafe { gather(s, &js) };
+            let w = |s: &[f32]| unsafe { gather_wide(s, &js) };
             let (xj, yj, zj) = (g(x), g(y), g(z));
             let (aj, bj) = (w(sa), w(sb));
             let (vxj, vyj, vzj) = (w(vx), w(vy), w(vz));
@@ -654,7 +657,8 @@ fn rates_of<K: Kernel + ?Sized>(
         for chunk in hits.chunks(LANES) {
             let live = chunk.len();
             let js = chunk_lanes(chunk);
-            let g = |s: &[f64]| gather(s, &js);
+            // SAFETY: the hits are below the positions' length, and every field is cut to it.
+            let g = |s: &[f64]| unsafe { gather(s, &js) };
             let fields = [
                 g(f.x),
                 g(f.y),
@@ -664,7 +668,8 @@ fn rates_of<K: Kernel + ?Sized>(
                 g(f.viscosity),
                 g(f.density),
             ];
-            let (fl, vj) = (gather(f.fluid, &js), gather(f.velocity, &js));
+            // SAFETY: as for `g`.
+            let (fl, vj) = unsafe { (gather(f.fluid, &js), gather(f.velocity, &js)) };
             force_chunk(kernel, k, me, q, fields, fl, vj, live, &mut acc);
         }
     });
