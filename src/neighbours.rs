@@ -12,7 +12,7 @@ use crate::parallel::LANES;
 use crate::particles::Particles;
 
 /// Cells per interaction radius along each axis.
-const SUB: usize = 3;
+const SUB: usize = 2;
 
 /// Skin of the cells, as a fraction of the radius: cells are sized for `radius (1 + SKIN)`, so
 /// the search around the cell a particle was sorted into stays complete until some particle
@@ -203,9 +203,11 @@ impl CellList {
         let mut length = [0.0; 3];
         for a in 0..dim {
             length[a] = domain.length(a);
-            // Cells of 1 / SUB of the reach: with SUB = 3 the 7^d block around a particle
-            // covers (2.33 r)^d instead of the (3 r)^d of 3^d cells of one radius, half the
-            // candidates in 3D (SUB = 2 timed the same on the dam break).
+            // Cells of 1 / SUB of the reach: with SUB = 2 the 5^d block around a particle
+            // covers (2.5 r)^d instead of the (3 r)^d of 3^d cells of one radius. Since the
+            // pair terms run over the radius test's hits only, the walk's rows cost more than
+            // the candidates: SUB = 3 ((2.33 r)^3, 49 rows instead of 25) timed 5 % slower on
+            // the dam break, SUB = 4 15 %.
             let cells = (length[a] * SUB as f64 / cell_reach(radius))
                 .floor()
                 .max(1.0) as usize;

@@ -312,7 +312,10 @@ fn a_film_at_a_large_acceleration_stays_stable_and_between_its_walls() {
         s.bulk_debt()
     );
     assert!(last < 369.0, "the copper has to cool over 20 s: {last}");
-    assert!(residual < 1e-10, "{residual}");
+    // Round-off of the running sums over 20 s of steps: 7.4e-11 with cells of a third of the
+    // radius, 1.25e-10 with halves (the neighbours' order changes the rounding); a missed S
+    // would be of order 1.
+    assert!(residual < 1e-9, "{residual}");
 }
 
 #[test]
