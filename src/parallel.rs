@@ -30,6 +30,13 @@ pub fn chunk_lanes(chunk: &[u32]) -> [usize; LANES] {
     js
 }
 
+/// The hits [`LANES`] at a time: each chunk's lane indices ([`chunk_lanes`]) and how many of
+/// its lanes are live.
+#[inline(always)]
+pub fn hit_chunks(hits: &[u32]) -> impl Iterator<Item = ([usize; LANES], usize)> + '_ {
+    hits.chunks(LANES).map(|c| (chunk_lanes(c), c.len()))
+}
+
 /// The lanes' values of one single-precision field, widened.
 ///
 /// # Safety

@@ -21,7 +21,7 @@ use rayon::prelude::*;
 
 use crate::kernel::Kernel;
 use crate::neighbours::CellList;
-use crate::parallel::{chunk_lanes, gather, lane_sum, CHUNK, LANES};
+use crate::parallel::{gather, hit_chunks, lane_sum, CHUNK, LANES};
 use crate::particles::Particles;
 
 /// Pair coefficients of the energy equation, row by particle.
@@ -1168,9 +1168,7 @@ fn flows_of<K: Kernel + ?Sized>(
     let n = p.x.len();
     let (temp, mass, rho, phase) = (&p.temp[..n], &p.mass[..n], &p.rho[..n], &p.phase[..n]);
     cells.for_each_hits(i, me.p, [&p.x, &p.y, &p.z], k.r2max, |hits, q| {
-        for chunk in hits.chunks(LANES) {
-            let live = chunk.len();
-            let js = chunk_lanes(chunk);
+        for (js, live) in hit_chunks(hits) {
             // SAFETY: the hits are below the positions' length, and every field is cut to it.
             let g = |s: &[f64]| unsafe { gather(s, &js) };
             let (xj, yj, zj) = (g(&p.x[..n]), g(&p.y[..n]), g(&p.z[..n]));

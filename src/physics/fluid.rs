@@ -12,7 +12,7 @@ use rayon::prelude::*;
 use crate::case::{Case, PhaseKind, Viscosity};
 use crate::kernel::Kernel;
 use crate::neighbours::CellList;
-use crate::parallel::{chunk_lanes, gather, gather_wide, lane_sum, LANES};
+use crate::parallel::{gather, gather_wide, hit_chunks, lane_sum, LANES};
 use crate::particles::Particles;
 
 const GAMMA: f64 = 7.0;
@@ -236,9 +236,7 @@ fn continuity_of<K: Kernel + ?Sized>(
     let mut acc = [0.0f64; LANES];
     cells.for_each_hits(i, p, [f.x, f.y, f.z], r2max, |hits, q| {
         let [qx, qy, qz] = q;
-        for chunk in hits.chunks(LANES) {
-            let live = chunk.len();
-            let js = chunk_lanes(chunk);
+        for (js, live) in hit_chunks(hits) {
             // SAFETY: the hits are below the positions' length, and every field is cut to it.
             let g = |s: &[f64]| unsafe { gather(s, &js) };
             let fields = [
@@ -447,9 +445,7 @@ where
     let mut acc = [[0.0f64; LANES]; N];
     let select = |r: std::ops::Range<usize>| f.of(r);
     cells.for_each_hits_in(i, p, [x, y, z], r2max, select, -1.0, |hits, q| {
-        for chunk in hits.chunks(LANES) {
-            let live = chunk.len();
-            let js = chunk_lanes(chunk);
+        for (js, live) in hit_chunks(hits) {
             // SAFETY: the hits are below the positions' length, and every field is cut to it.
             let g = |s: &[f64]| unsafe { gather(s, &js) };
             let w = |s: &[f32]| unsafe { gather_wide(s, &js) };
@@ -654,9 +650,7 @@ fn rates_of<K: Kernel + ?Sized>(
     let f = &f.trimmed();
     let mut acc = [[0.0f64; LANES]; 3];
     cells.for_each_hits(i, me.p, [f.x, f.y, f.z], k.r2max, |hits, q| {
-        for chunk in hits.chunks(LANES) {
-            let live = chunk.len();
-            let js = chunk_lanes(chunk);
+        for (js, live) in hit_chunks(hits) {
             // SAFETY: the hits are below the positions' length, and every field is cut to it.
             let g = |s: &[f64]| unsafe { gather(s, &js) };
             let fields = [
