@@ -19,11 +19,6 @@ const SUB: usize = 2;
 /// has moved half the skin, and the particles are re-sorted only then.
 const SKIN: f64 = 0.05;
 
-/// Candidates within the radius are gathered in batches of this many before the pair term
-/// runs over them: the distance test becomes a branch-free loop over a cell's contiguous
-/// particles, and the pair term a loop without the test.
-const BATCH: usize = 128;
-
 /// Hits a pass collects with [`CellList::for_each_hits`] before its pair term runs over them
 /// (a particle of a 3D case at h = sqrt(3) dx has about 170 within the radius).
 pub const HITS: usize = 256;
@@ -531,9 +526,10 @@ impl CellList {
 
     /// Calls `f(j, r_ij, |r_ij|^2)` for the particles closer than `sqrt(r2max)` (at most the
     /// radius plus the skin, which the cells still cover: 2 SUB cells of radius / SUB),
-    /// searching the cells around the one particle `i` was sorted into. Candidates are tested
-    /// without branches and gathered in batches; `f` then runs over each batch in the order
-    /// of the sorted particles, so the pair sums are the same in every pass and every run.
+    /// searching the cells around the one particle `i` was sorted into, in the order of the
+    /// sorted particles, so the pair sums are the same in every pass and every run. Where the
+    /// cells' image shifts are exact the candidates come from [`Self::for_each_hits_in`]'s
+    /// vectorised radius test; otherwise each pair takes the minimum image on its own.
     #[inline]
     fn search_within(
         &self,
@@ -574,46 +570,24 @@ impl CellList {
         }
         // Moving particles may have crossed a periodic boundary since the sort, which the
         // per-cell image shifts do not know: they take the minimum image per pair.
-        let per_pair = !self.runs_exact();
-        let mut js = [0u32; BATCH];
-        let mut ds = [[0.0f64; 3]; BATCH];
-        let mut r2s = [0.0f64; BATCH];
-        let mut len = 0;
-        let mut flush = |len: usize, js: &[u32], ds: &[[f64; 3]], r2s: &[f64]| {
-            for k in 0..len {
-                f(js[k] as usize, ds[k], r2s[k]);
-            }
-        };
-        for (range, [sx, sy, sz]) in self.walk(i) {
-            // p - (q + shift), the shift taking q to its image next to p.
-            let (px, py, pz) = (p[0] - sx, p[1] - sy, p[2] - sz);
+        for (range, _) in self.walk(i) {
             for j in range {
-                let d = if per_pair {
-                    self.displacement(p, [xs[j], ys[j], zs[j]])
-                } else {
-                    [px - xs[j], py - ys[j], pz - zs[j]]
-                };
+                let d = self.displacement(p, [xs[j], ys[j], zs[j]]);
                 let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                js[len] = j as u32;
-                ds[len] = d;
-                r2s[len] = r2;
-                len += usize::from((r2 < r2max) & (j != i));
-                if len == BATCH {
-                    flush(len, &js, &ds, &r2s);
-                    len = 0;
+                if r2 < r2max && j != i {
+                    f(j, d, r2);
                 }
             }
         }
-        flush(len, &js, &ds, &r2s);
     }
 
     /// Calls `flush(hits, q)` with particle `i`'s candidates closer than `sqrt(r2max)` (itself
     /// left out), at most [`HITS`] at a time, in the order of the runs (so every pass and run
     /// sees them in the same order), where `q` is `p` minus the candidates' image shift: a
-    /// hit `j`'s displacement is `q - x_j`, and every hit is below `pos[0].len()`. The radius test runs [`LANES`] candidates at a
-    /// time without branches and appends the hits' indices; a pair term then runs over hits
-    /// only (about a fifth of the candidates in 3D) instead of over whole runs with the misses
-    /// switched off. Inlined into the calling pass, so it is compiled for that pass's vector
+    /// hit `j`'s displacement is `q - x_j`, and every hit is below `pos[0].len()`. The radius
+    /// test runs [`LANES`] candidates at a time without branches and appends the hits'
+    /// indices; a pair term then runs over hits only (about a quarter of the candidates in 3D)
+    /// instead of over whole runs with the misses switched off. Inlined into the calling pass, so it is compiled for that pass's vector
     /// units. Requires [`Self::runs_exact`].
     #[inline(always)]
     pub fn for_each_hits(

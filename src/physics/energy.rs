@@ -576,7 +576,7 @@ fn static_rows(s: &StaticRows, base: usize, rate: &mut [f64], cross: &mut [f64],
         };
         rate[k] = r;
         cross[k] = x;
-        next[k] = temp[i] + s.dt * r;
+        next[k] = ti + s.dt * r;
     }
 }
 
@@ -1095,8 +1095,8 @@ impl SolidPairs {
     }
 }
 
-/// The pair sums' constants of the run-based flows: `eta^2`, the lattice correction and the
-/// squared radius.
+/// The pair sums' constants of the vectorised flows: `eta^2`, the lattice correction and the
+/// squared radius (the radius test's).
 struct FlowConstants {
     eta2: f64,
     scale: f64,
@@ -1113,8 +1113,8 @@ struct FlowParticle {
     rho: f64,
 }
 
-/// `(in own phase, from other phases)`: one candidate's `a_ij (T_j - T_i)`, zero outside the
-/// radius and for `i` itself. `a_ij` is [`pair_coefficient`]'s with its four divisions (the
+/// `(in own phase, from other phases)`: one neighbour's `a_ij (T_j - T_i)` (a hit of the
+/// radius test: within the radius, not at `i`'s position). `a_ij` is [`pair_coefficient`]'s with its four divisions (the
 /// kernel's, the `eta` regularisation's, masses over densities and the harmonic mean of the
 /// conductivities) as one, `4 m_i m_j k_i k_j (-r^2 dW/dr / r) c / (rho_i rho_j (k_i + k_j)
 /// (r^2 + eta^2))`: the same to round-off, and still symmetric in i and j bit for bit (every
@@ -1137,7 +1137,6 @@ fn flow_term<K: Kernel + ?Sized>(
     let num = 4.0 * (me.mass * mass) * (me.heat_cond * heat_cond) * (-(r2 * gn)) * k.scale;
     let den = (me.rho * rho) * (me.heat_cond + heat_cond) * (gd * (r2 + k.eta2));
     let q = num / den * (temp - me.temp);
-    let q = if r2 < k.r2max && r2 > 0.0 { q } else { 0.0 };
     if phase == me.phase {
         (q, 0.0)
     } else {

@@ -159,7 +159,7 @@ fn hydrostatic_series(x: f64) -> f64 {
                 + x * (-65.0 / 2401.0 + x * (351.0 / 16807.0 + x * (-1989.0 / 117649.0))))))
 }
 
-/// The particle fields the run-based continuity pass reads for every candidate.
+/// The particle fields the vectorised continuity pass gathers for every hit.
 struct RunFields<'a> {
     x: &'a [f64],
     y: &'a [f64],
@@ -235,7 +235,6 @@ fn continuity_of<K: Kernel + ?Sized>(
     let f = &f.trimmed();
     let mut acc = [0.0f64; LANES];
     cells.for_each_hits(i, p, [f.x, f.y, f.z], r2max, |hits, q| {
-        let [qx, qy, qz] = q;
         for (js, live) in hit_chunks(hits) {
             // SAFETY: the hits are below the positions' length, and every field is cut to it.
             let g = |s: &[f64]| unsafe { gather(s, &js) };
@@ -252,7 +251,7 @@ fn continuity_of<K: Kernel + ?Sized>(
             continuity_chunk(
                 kernel,
                 c,
-                [qx, qy, qz],
+                q,
                 fields,
                 // SAFETY: as for `g`.
                 unsafe { gather(f.fluid, &js) },
@@ -390,13 +389,12 @@ impl WallSums {
     }
 }
 
-/// One candidate's terms of [`WallSums`], in its array order; zero outside the radius and for
-/// walls (the wall itself among them).
+/// One neighbour's terms of [`WallSums`] (within the radius: a hit or a neighbour of the pair
+/// search), in its array order; zero for walls (the wall itself among them).
 #[inline(always)]
 fn wall_term<K: Kernel + ?Sized>(
     kernel: &K,
     d: [f64; 3],
-    r2max: f64,
     fluid: bool,
     p: f64,
     rho: f64,
@@ -404,7 +402,7 @@ fn wall_term<K: Kernel + ?Sized>(
 ) -> [f64; 11] {
     let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
     let w = kernel.w(r2.sqrt());
-    let w = if r2 < r2max && fluid { w } else { 0.0 };
+    let w = if fluid { w } else { 0.0 };
     let rw = rho * w;
     [
         w,
@@ -469,23 +467,21 @@ where
     acc.map(|a| lane_sum(&a))
 }
 
-/// One wall candidate's terms of the wall guard's sums: `V W`, `V grad_i W` and `V W v`;
-/// zero outside the radius (and for the particle itself, at r = 0 `grad W` vanishes and
-/// the particle is fluid, never gathered).
+/// One wall neighbour's terms of the wall guard's sums (within the radius): `V W`,
+/// `V grad_i W` and `V W v`; zero for a lane switched off (`live` false). At r = 0 `grad W`
+/// vanishes (the particle itself is fluid, never gathered).
 #[inline(always)]
 fn guard_term<K: Kernel + ?Sized>(
     kernel: &K,
     d: [f64; 3],
-    r2max: f64,
     live: bool,
     volume: f64,
     v: [f64; 3],
 ) -> [f64; 7] {
     let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
     let r = r2.sqrt();
-    let on = r2 < r2max && live;
-    let w = if on { volume * kernel.w(r) } else { 0.0 };
-    let g = if on {
+    let w = if live { volume * kernel.w(r) } else { 0.0 };
+    let g = if live {
         volume * kernel.dw_dr_over_r(r)
     } else {
         0.0
@@ -501,7 +497,7 @@ fn guard_term<K: Kernel + ?Sized>(
     ]
 }
 
-/// What the run-based force pass reads of every candidate.
+/// What the vectorised force pass gathers of every hit.
 struct ForceFields<'a> {
     x: &'a [f64],
     y: &'a [f64],
@@ -829,8 +825,8 @@ impl Fluid {
         self.wall_state_by(parts, cells, kernel, motion, out, cells.runs_exact());
     }
 
-    /// [`Self::wall_state`], the sums over runs of candidates (`runs`, which requires
-    /// [`CellList::runs_exact`]) or pair by pair.
+    /// [`Self::wall_state`], the sums over the radius test's hits gathered a chunk at a time
+    /// (`runs`, which requires [`CellList::runs_exact`]) or pair by pair.
     fn wall_state_by(
         &self,
         parts: &Particles,
@@ -892,7 +888,7 @@ impl Fluid {
                 let s = if !cells.meets_other_phases(i) {
                     WallSums::default()
                 } else if runs {
-                    let term = |d, live, p, rho, v| wall_term(kernel, d, r2max, live, p, rho, v);
+                    let term = |d, live, p, rho, v| wall_term(kernel, d, live, p, rho, v);
                     WallSums::from_array(gathered_sums_of(
                         cells,
                         fields,
@@ -907,7 +903,6 @@ impl Fluid {
                         let t = wall_term(
                             kernel,
                             r,
-                            r2max,
                             fluid[j],
                             single(fluid_p[j]),
                             single(parts.rho[j]),
@@ -1017,7 +1012,7 @@ impl Fluid {
                     return None;
                 }
                 let s = if runs {
-                    let term = |d, live, vol, _, v| guard_term(kernel, d, r2max, live, vol, v);
+                    let term = |d, live, vol, _, v| guard_term(kernel, d, live, vol, v);
                     gathered_sums_of(cells, walls, i, p.position(i), r2max, &term)
                 } else {
                     let mut s = [0.0; 7];
@@ -1026,7 +1021,6 @@ impl Fluid {
                             let t = guard_term(
                                 kernel,
                                 r,
-                                r2max,
                                 true,
                                 single(p.volume(j)),
                                 p.velocity(j).map(single),
@@ -1178,11 +1172,11 @@ impl Fluid {
             .all(|p| self.rho0[p] / self.b[p] * g * radius < SERIES_LIMIT)
     }
 
-    /// [`Self::continuity`] over runs of contiguous candidates: the pair term is computed for
-    /// every candidate of a run, [`LANES`] at a time, and selected by the radius test, so the
-    /// loop has no branches and the compiler can vectorise it. Each lane keeps its own sum and
-    /// the lanes are added in one fixed order, so the result does not depend on the
-    /// instruction set, the thread count or the pass.
+    /// [`Self::continuity`] over the hits of the radius test on runs of contiguous candidates
+    /// (`continuity_of`): the pair term runs [`LANES`] hits at a time without branches, so the
+    /// compiler can vectorise it. Each lane keeps its own sum and the lanes are added in one
+    /// fixed order, so the result does not depend on the instruction set, the thread count or
+    /// the pass.
     fn continuity_runs(
         &self,
         parts: &Particles,
@@ -1289,7 +1283,7 @@ impl Fluid {
         self.rates_pairs(parts, cells, kernel, wall, &mut out.accel);
     }
 
-    /// [`Self::rates`] over runs of candidates, [`LANES`] at a time (see `continuity_runs`).
+    /// [`Self::rates`] over the radius test's hits, [`LANES`] at a time (see `continuity_runs`).
     fn rates_runs(
         &self,
         parts: &Particles,
