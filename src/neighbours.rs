@@ -54,6 +54,117 @@ const COUNT: [u8; 1 << LANES] = {
     t
 };
 
+/// Whether the processor has AVX2 (detected once; then a load and a branch that always goes
+/// one way).
+#[inline(always)]
+fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// The radius test of the [`LANES`] candidates `j..j + LANES`: bit `l` of the result is set
+/// where `r2min < |q - x_{j+l}|^2 < r2max`, the squares summed as `(dx^2 + dy^2) + dz^2`
+/// without fused multiply-adds, so every version gives the same bits. Requires
+/// `j + LANES <= pos[0].len()` and the three slices of one length. With `avx2`
+/// (the processor has it), two 4-wide compares and their sign masks: written so, it is about
+/// 30 instructions; the compiler's own vectorisation of the lane loop mixed widths and
+/// scalar compares (about 90).
+#[inline(always)]
+fn within_lanes(
+    avx2: bool,
+    q: [f64; 3],
+    pos: [&[f64]; 3],
+    j: usize,
+    r2max: f64,
+    r2min: f64,
+) -> usize {
+    let [xs, ys, zs] = pos;
+    assert!(j + LANES <= xs.len() && ys.len() == xs.len() && zs.len() == xs.len());
+    #[cfg(target_arch = "x86_64")]
+    if avx2 {
+        // SAFETY: the processor has AVX2, and the assert above bounds the loads.
+        return unsafe { within_lanes_avx2(q, pos, j, r2max, r2min) };
+    }
+    let _ = avx2;
+    let mut mask = 0usize;
+    for l in 0..LANES {
+        let d = [q[0] - xs[j + l], q[1] - ys[j + l], q[2] - zs[j + l]];
+        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        mask |= usize::from((r2 < r2max) & (r2 > r2min)) << l;
+    }
+    mask
+}
+
+/// Bit `l` set where `keep[j + l]` (requires `j + LANES <= keep.len()`): the eight flags
+/// read as one word, whose bytes are 0 or 1, and their low bits gathered into the top byte
+/// by one multiply (each byte's bit lands on its own place; no two partial products meet).
+#[inline(always)]
+fn marked_lanes(keep: &[bool], j: usize) -> usize {
+    let bytes: [u8; LANES] = std::array::from_fn(|l| u8::from(keep[j + l]));
+    ((u64::from_le_bytes(bytes).wrapping_mul(0x0102_0408_1020_4080)) >> 56) as usize
+}
+
+/// [`within_lanes`] in AVX2 (inlined into the passes' AVX2 and AVX-512 versions).
+///
+/// # Safety
+/// The processor has AVX2, and `j + LANES <= len` for all three slices.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn within_lanes_avx2(
+    q: [f64; 3],
+    pos: [&[f64]; 3],
+    j: usize,
+    r2max: f64,
+    r2min: f64,
+) -> usize {
+    use std::arch::x86_64::*;
+    let [xs, ys, zs] = pos;
+    let (qx, qy, qz) = (
+        _mm256_set1_pd(q[0]),
+        _mm256_set1_pd(q[1]),
+        _mm256_set1_pd(q[2]),
+    );
+    let (hi, lo) = (_mm256_set1_pd(r2max), _mm256_set1_pd(r2min));
+    let mut mask = 0usize;
+    for half in 0..LANES / 4 {
+        let at = j + 4 * half;
+        // SAFETY: at + 4 <= j + LANES <= len (the caller's).
+        let (x, y, z) = unsafe {
+            (
+                _mm256_loadu_pd(xs.as_ptr().add(at)),
+                _mm256_loadu_pd(ys.as_ptr().add(at)),
+                _mm256_loadu_pd(zs.as_ptr().add(at)),
+            )
+        };
+        let (dx, dy, dz) = (
+            _mm256_sub_pd(qx, x),
+            _mm256_sub_pd(qy, y),
+            _mm256_sub_pd(qz, z),
+        );
+        let r2 = _mm256_add_pd(
+            _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy)),
+            _mm256_mul_pd(dz, dz),
+        );
+        let m = _mm256_and_pd(
+            _mm256_cmp_pd::<_CMP_LT_OQ>(r2, hi),
+            _mm256_cmp_pd::<_CMP_GT_OQ>(r2, lo),
+        );
+        mask |= (_mm256_movemask_pd(m) as usize) << (4 * half);
+    }
+    mask
+}
+
+/// Colours of [`CellList::forward_blocks`]: planes `SUB + 1` apart times bands of rows 3
+/// apart.
+pub const COLOURS: usize = (SUB + 1) * 3;
+
 /// The grid is stored densely (a start offset for every cell) while it has at most this many
 /// cells per particle; a sparser grid (a small part in a large domain) stores only its
 /// occupied cells, found by hashing, so memory follows the particles, not the domain's volume.
@@ -509,13 +620,20 @@ impl CellList {
         self.search_within(parts, i, self.radius * self.radius, f)
     }
 
+    /// Key of particle `i`'s cell at the last sort (ascending with `i`: the sort orders the
+    /// particles by it).
+    #[inline]
+    fn sorted_key(&self, i: usize) -> u64 {
+        match &self.cells {
+            Cells::Dense { .. } => self.cell_of_particle[i] as u64,
+            Cells::Sparse { keys, .. } => keys[self.cell_of_particle[i] as usize],
+        }
+    }
+
     /// Cell coordinates of particle `i`'s cell at the last sort.
     #[inline]
     fn sorted_cell(&self, i: usize) -> [usize; 3] {
-        let key = match &self.cells {
-            Cells::Dense { .. } => self.cell_of_particle[i] as u64,
-            Cells::Sparse { keys, .. } => keys[self.cell_of_particle[i] as usize],
-        };
+        let key = self.sorted_key(i);
         let (nx, ny) = (self.n[0] as u64, self.n[1] as u64);
         [
             (key % nx) as usize,
@@ -616,6 +734,43 @@ impl CellList {
         r2max: f64,
         select: impl Fn(std::ops::Range<usize>) -> std::ops::Range<usize>,
         r2min: f64,
+        flush: impl FnMut(&[u32], [f64; 3]),
+    ) {
+        self.hits_walk(i, p, pos, r2max, select, r2min, 0, None, flush)
+    }
+
+    /// [`Self::for_each_hits`] over the candidates after `i` only (`j > i`), and with `keep`
+    /// only those it marks: each pair of [`Self::forward_blocks`]' passes is then found once,
+    /// from its first particle, and both particles' terms come from it. Requires
+    /// `forward_blocks` to be `Some` (no image shifts: the candidates after `i` in the sorted
+    /// order are then exactly those of the later cells, and of its own cell after it).
+    #[inline(always)]
+    pub fn for_each_hits_after(
+        &self,
+        i: usize,
+        p: [f64; 3],
+        pos: [&[f64]; 3],
+        r2max: f64,
+        keep: Option<&[bool]>,
+        flush: impl FnMut(&[u32], [f64; 3]),
+    ) {
+        self.hits_walk(i, p, pos, r2max, |r| r, 0.0, i + 1, keep, flush)
+    }
+
+    /// The walk of [`Self::for_each_hits_in`] over the candidates from sorted index `from`
+    /// on (before the selection map), and of those only the ones `keep` marks.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn hits_walk(
+        &self,
+        i: usize,
+        p: [f64; 3],
+        pos: [&[f64]; 3],
+        r2max: f64,
+        select: impl Fn(std::ops::Range<usize>) -> std::ops::Range<usize>,
+        r2min: f64,
+        from: usize,
+        keep: Option<&[bool]>,
         mut flush: impl FnMut(&[u32], [f64; 3]),
     ) {
         let [xs, ys, zs] = pos;
@@ -624,8 +779,15 @@ impl CellList {
         let mut hits = [0u32; HITS];
         let mut len = 0;
         let mut shift = [0.0f64; 3];
+        let avx2 = has_avx2();
+        if let Some(k) = keep {
+            assert_eq!(k.len(), xs.len());
+        }
         for (range, sh) in self.runs(i) {
-            let range = select(range);
+            if range.end <= from {
+                continue;
+            }
+            let range = select(range.start.max(from)..range.end);
             if sh != shift {
                 if len > 0 {
                     flush(
@@ -645,13 +807,13 @@ impl CellList {
                 }
                 if j + LANES <= n {
                     let live = range.end - j;
-                    let lane = |s: &[f64]| -> [f64; LANES] { s[j..j + LANES].try_into().unwrap() };
-                    let (x, y, z) = (lane(xs), lane(ys), lane(zs));
-                    let mut mask = 0usize;
-                    for l in 0..LANES {
-                        let d = [q[0] - x[l], q[1] - y[l], q[2] - z[l]];
-                        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                        mask |= usize::from((r2 < r2max) & (r2 > r2min) & (l < live)) << l;
+                    let mut mask = within_lanes(avx2, q, [xs, ys, zs], j, r2max, r2min);
+                    // Lanes past the run's end switched off.
+                    if live < LANES {
+                        mask &= (1 << live) - 1;
+                    }
+                    if let Some(k) = keep {
+                        mask &= marked_lanes(k, j);
                     }
                     // The hits' lanes, first to last, written as one vector.
                     let lanes = &COMPACT[mask];
@@ -665,7 +827,8 @@ impl CellList {
                     let d = [q[0] - xs[j], q[1] - ys[j], q[2] - zs[j]];
                     let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
                     hits[len] = j as u32;
-                    len += usize::from((r2 < r2max) & (r2 > r2min));
+                    let kept = keep.is_none_or(|k| k[j]);
+                    len += usize::from((r2 < r2max) & (r2 > r2min) & kept);
                     j += 1;
                 }
             }
@@ -676,6 +839,51 @@ impl CellList {
                 [p[0] - shift[0], p[1] - shift[1], p[2] - shift[2]],
             );
         }
+    }
+
+    /// Particles in blocks for passes that add each pair's terms to both particles
+    /// ([`Self::for_each_hits_after`]), grouped in [`COLOURS`] colours: rows of one block run
+    /// in order on one thread, blocks of one colour in parallel, colours one after another.
+    /// A block is the particles of one plane of cells (z, the slowest axis of the sorted
+    /// order; y in 2D, where z has one plane) and `SUB` rows of cells in it, contiguous in
+    /// the sorted order. A pair is found from its first particle, whose cell comes first in
+    /// the order: its second lies at most `SUB` planes further and `SUB` rows either way
+    /// (the same plane: rows after). So a block's terms land in planes `z..=z + SUB` and in
+    /// its own band of rows and the two beside it, and blocks of one colour (planes `SUB + 1`
+    /// apart, or bands 3 apart) never write the same particle: each particle's sums are
+    /// added in one order, whatever the thread count. `None` where candidates carry image
+    /// shifts (a periodic axis) or [`Self::runs_exact`] does not hold.
+    pub fn forward_blocks(&self) -> Option<Vec<Vec<std::ops::Range<usize>>>> {
+        if !self.runs_exact() || self.periodic.iter().any(|&p| p) {
+            return None;
+        }
+        let n = self.cell_of_particle.len();
+        // First particle whose sorted cell's key is at least `key`.
+        let first = |key: u64| {
+            let (mut lo, mut hi) = (0, n);
+            while lo < hi {
+                let mid = (lo + hi) / 2;
+                if self.sorted_key(mid) < key {
+                    lo = mid + 1;
+                } else {
+                    hi = mid;
+                }
+            }
+            lo
+        };
+        let [_, ny, nz] = self.n;
+        let mut colours = vec![Vec::new(); COLOURS];
+        for z in 0..nz {
+            for b in 0..ny.div_ceil(SUB) {
+                let lo = first(self.key([0, b * SUB, z]));
+                // The next band's first cell (the next plane's after the last band).
+                let hi = first(self.key([0, ((b + 1) * SUB).min(ny), z]));
+                if lo < hi {
+                    colours[(z % (SUB + 1)) * 3 + b % 3].push(lo..hi);
+                }
+            }
+        }
+        Some(colours)
     }
 
     /// Whether [`Self::runs`] may be used: each candidate's displacement is then
@@ -790,6 +998,145 @@ impl CellList {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_radius_test_in_avx2_sets_the_same_bits_as_the_lane_loop() {
+        if !has_avx2() {
+            return;
+        }
+        let mut rng = fastrand::Rng::with_seed(7);
+        let n = 64;
+        for round in 0..2000 {
+            let q = [rng.f64(), rng.f64(), rng.f64()];
+            let mut pos = [vec![0.0; n], vec![0.0; n], vec![0.0; n]];
+            for i in 0..n {
+                for (a, s) in pos.iter_mut().enumerate() {
+                    s[i] = match rng.u8(0..10) {
+                        // At the particle itself, and a NaN (never a hit).
+                        0 => q[a],
+                        1 if round % 7 == 0 => f64::NAN,
+                        _ => q[a] + 0.3 * (rng.f64() - 0.5),
+                    };
+                }
+            }
+            let j = rng.usize(0..=n - LANES);
+            // A radius at one candidate's own distance: the strict compare shows.
+            let d = [0, 1, 2].map(|a| q[a] - pos[a][j + 3]);
+            let at = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+            let r2max = if round % 2 == 0 { at } else { 0.02 };
+            let r2min = if round % 3 == 0 { -1.0 } else { 0.0 };
+            let view = [&pos[0][..], &pos[1][..], &pos[2][..]];
+            let wide = within_lanes(true, q, view, j, r2max, r2min);
+            let lanes = within_lanes(false, q, view, j, r2max, r2min);
+            assert_eq!(wide, lanes, "round {round}");
+        }
+    }
+
+    #[test]
+    fn marked_lanes_gathers_the_flags_in_order() {
+        let mut rng = fastrand::Rng::with_seed(3);
+        for _ in 0..1000 {
+            let keep: Vec<bool> = (0..11).map(|_| rng.bool()).collect();
+            let j = rng.usize(0..=3);
+            let expect = (0..LANES).fold(0, |m, l| m | (usize::from(keep[j + l]) << l));
+            assert_eq!(marked_lanes(&keep, j), expect);
+        }
+    }
+
+    #[test]
+    fn forward_blocks_find_each_pair_once_and_a_colour_never_writes_one_particle_twice() {
+        // A jittered 3D cloud (and a 2D one), moved within half the skin after the sort, as
+        // a moving case's particles are between sorts.
+        for dim in [3, 2] {
+            let mut rng = fastrand::Rng::with_seed(11 + dim as u64);
+            let (dx, n) = (0.1, if dim == 3 { 12 } else { 40 });
+            let domain = Domain {
+                lo: [0.0; 3],
+                hi: [
+                    n as f64 * dx,
+                    n as f64 * dx,
+                    if dim == 3 { n as f64 * dx } else { 0.0 },
+                ],
+                periodic: [false; 3],
+            };
+            let mut p = Particles {
+                dimension: dim,
+                ..Default::default()
+            };
+            let nz = if dim == 3 { n } else { 1 };
+            for k in 0..nz {
+                for j in 0..n {
+                    for i in 0..n {
+                        let mut at = |c: usize| (c as f64 + 0.2 + 0.6 * rng.f64()) * dx;
+                        let z = if dim == 3 { at(k) } else { 0.0 };
+                        p.push([at(i), at(j), z], 0, 1.0, 1.0, 1.0, 1.0, 1.0, true);
+                    }
+                }
+            }
+            let radius = 2.6 * dx;
+            let mut cells = CellList::new(&domain, dim, radius);
+            cells.track_motion(true);
+            cells.sort(&mut p);
+            let step = 0.45 * SKIN * radius / 3f64.sqrt();
+            for i in 0..p.len() {
+                p.x[i] += step * (2.0 * rng.f64() - 1.0);
+                p.y[i] += step * (2.0 * rng.f64() - 1.0);
+                if dim == 3 {
+                    p.z[i] += step * (2.0 * rng.f64() - 1.0);
+                }
+            }
+            assert!(!cells.refresh(&mut p));
+            let blocks = cells.forward_blocks().unwrap();
+            let mut row_of = vec![usize::MAX; p.len()];
+            let mut found = std::collections::HashSet::new();
+            for (c, colour) in blocks.iter().enumerate() {
+                // Particles written by this colour's blocks: each by one block at most.
+                let mut writer = vec![usize::MAX; p.len()];
+                for (b, block) in colour.iter().enumerate() {
+                    for i in block.clone() {
+                        assert_eq!(row_of[i], usize::MAX, "particle {i} in two blocks");
+                        row_of[i] = c;
+                        let mut written = vec![i];
+                        cells.for_each_hits_after(
+                            i,
+                            p.position(i),
+                            [&p.x, &p.y, &p.z],
+                            radius * radius,
+                            None,
+                            |hits, _| {
+                                for &j in hits {
+                                    assert!(j as usize > i);
+                                    assert!(found.insert((i, j as usize)), "pair found twice");
+                                    written.push(j as usize);
+                                }
+                            },
+                        );
+                        for w in written {
+                            assert!(writer[w] == usize::MAX || writer[w] == b, "colour {c}");
+                            writer[w] = b;
+                        }
+                    }
+                }
+            }
+            assert!(
+                row_of.iter().all(|&c| c != usize::MAX),
+                "every particle has a row"
+            );
+            // Every pair within the radius, by brute force, once.
+            let mut pairs = 0;
+            for i in 0..p.len() {
+                for j in i + 1..p.len() {
+                    let d = [p.x[i] - p.x[j], p.y[i] - p.y[j], p.z[i] - p.z[j]];
+                    if d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < radius * radius {
+                        assert!(found.contains(&(i, j)), "pair {i} {j} missed");
+                        pairs += 1;
+                    }
+                }
+            }
+            assert_eq!(pairs, found.len());
+            assert!(pairs > 5 * p.len(), "{pairs} pairs");
+        }
+    }
 
     fn lattice(n: usize, dx: f64) -> Particles {
         let mut p = Particles {

@@ -70,6 +70,58 @@ pub unsafe fn gather<T: Copy + Default>(s: &[T], js: &[usize; LANES]) -> [T; LAN
     out
 }
 
+/// A pass's per-particle sums, written from several threads by passes that add each pair's
+/// terms to both particles ([`coloured_rows`]): rows of blocks of one colour never write the
+/// same particle (see `CellList::forward_blocks`).
+pub struct Scatter<'a, T> {
+    ptr: *mut T,
+    len: usize,
+    _out: std::marker::PhantomData<&'a mut [T]>,
+}
+
+// SAFETY: elements are only reached through `add`, whose callers guarantee that no two
+// threads touch one element at a time.
+unsafe impl<T: Send> Sync for Scatter<'_, T> {}
+unsafe impl<T: Send> Send for Scatter<'_, T> {}
+
+impl<'a, T> Scatter<'a, T> {
+    pub fn new(out: &'a mut [T]) -> Self {
+        Scatter {
+            ptr: out.as_mut_ptr(),
+            len: out.len(),
+            _out: std::marker::PhantomData,
+        }
+    }
+
+    /// Applies `f` to element `i`.
+    ///
+    /// # Safety
+    /// `i` is in bounds, and no other thread reads or writes element `i` meanwhile: the
+    /// caller is a row of a block of [`coloured_rows`], and `i` a particle its block's rows
+    /// may write.
+    #[inline(always)]
+    pub unsafe fn add(&self, i: usize, f: impl FnOnce(&mut T)) {
+        debug_assert!(i < self.len);
+        // SAFETY: in bounds, and exclusive by the caller's guarantee.
+        f(unsafe { &mut *self.ptr.add(i) })
+    }
+}
+
+/// Runs `row(i)` for every particle of the blocks: colour after colour, the blocks of one
+/// colour in parallel (in order on the calling thread when there are at most [`CHUNK`]
+/// particles in all), each block's rows in order on one thread. So every particle's sums
+/// are added in one order whatever the thread count.
+pub fn coloured_rows(colours: &[Vec<std::ops::Range<usize>>], row: impl Fn(usize) + Sync) {
+    let total: usize = colours.iter().flatten().map(|r| r.len()).sum();
+    for blocks in colours {
+        if total <= CHUNK {
+            blocks.iter().flat_map(|r| r.clone()).for_each(&row);
+        } else {
+            blocks.par_iter().for_each(|r| r.clone().for_each(&row));
+        }
+    }
+}
+
 /// `reduce` over `map(i)` for `i in 0..n`; parallel in chunks of [`CHUNK`] when `n` is larger.
 /// Each chunk is folded in index order and the chunks' results are reduced in chunk order, so a
 /// floating-point sum has the same bits whatever the thread count (rayon's own `reduce` splits

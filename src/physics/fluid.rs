@@ -12,7 +12,7 @@ use rayon::prelude::*;
 use crate::case::{Case, PhaseKind, Viscosity};
 use crate::kernel::Kernel;
 use crate::neighbours::CellList;
-use crate::parallel::{gather, gather_wide, hit_chunks, lane_sum, LANES};
+use crate::parallel::{coloured_rows, gather, gather_wide, hit_chunks, lane_sum, Scatter, LANES};
 use crate::particles::Particles;
 
 const GAMMA: f64 = 7.0;
@@ -193,52 +193,65 @@ impl RunFields<'_> {
     }
 }
 
-/// One neighbour's continuity term: `rho_i V_j (v_i - v_j) . grad W`, minus the density
-/// diffusion `dh V_j psi_ji . grad W` of fluid neighbours (see `Fluid::continuity`), for a
-/// displacement `d` within the radius and not zero. `c`: rho_i, v_i (3), rho_0, rho_0 / B,
-/// 2 dh, gravity (3).
+/// Continuity terms of one pair for both particles: `rho_i V_j (v_i - v_j) . grad W`,
+/// minus the density diffusion `dh V_j psi_ji . grad W` where the neighbour is fluid (see
+/// `Fluid::continuity`), for `i` from `j` and for `j` from `i`, with `d = x_i - x_j` within
+/// the radius and not zero (`r_ji . grad W = r_ij . grad W`; the hydrostatic part is odd
+/// in `d` only to first order, so each side takes its own). `c`: rho_i, v_i (3), rho_0,
+/// rho_0 / B (the fluid's: one for all fluid phases), 2 dh, gravity (3), V_i where `i` is
+/// fluid (0 for a wall: a wall neighbour does not diffuse), V_i.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn continuity_term<K: Kernel + ?Sized>(
+fn continuity_pair<K: Kernel + ?Sized>(
     k: &K,
-    c: [f64; 10],
+    c: [f64; 12],
     d: [f64; 3],
     v: [f64; 3],
     vol: f64,
     fluid_j: bool,
     rho_j: f64,
-) -> f64 {
+) -> (f64, f64) {
     let dv = if fluid_j { vol } else { 0.0 };
-    let [rho_i, vxi, vyi, vzi, rho0, rob, dh2, gx, gy, gz] = c;
+    let [rho_i, vxi, vyi, vzi, rho0, rob, dh2, gx, gy, gz, dvi, vol_i] = c;
     let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
     let g = k.dw_dr_over_r(r2.sqrt());
     let vr = (vxi - v[0]) * d[0] + (vyi - v[1]) * d[1] + (vzi - v[2]) * d[2];
-    let hydro = rho0 * hydrostatic_series(-rob * (gx * d[0] + gy * d[1] + gz * d[2]));
-    g * (rho_i * vol * vr - dh2 * dv * ((rho_j - rho_i) - hydro))
+    let gd = gx * d[0] + gy * d[1] + gz * d[2];
+    let hydro_i = rho0 * hydrostatic_series(-rob * gd);
+    let hydro_j = rho0 * hydrostatic_series(rob * gd);
+    (
+        g * (rho_i * vol * vr - dh2 * dv * ((rho_j - rho_i) - hydro_i)),
+        g * (rho_j * vol_i * vr - dh2 * dvi * ((rho_i - rho_j) - hydro_j)),
+    )
 }
 
-/// Density rate of fluid particle `i` over its neighbours: the hits of the radius test
-/// ([`CellList::for_each_hits`]), gathered [`LANES`] at a time, the k-th hit into lane
-/// k mod LANES. Compiled for the vector units the processor has (chosen once at run time);
+/// Particle `i`'s continuity terms with its neighbours after it ([`CellList::
+/// for_each_hits_after`], `keep` marking the ones that count: all for a fluid `i`, the
+/// fluid ones for a wall), gathered [`LANES`] at a time, the k-th hit into lane k mod LANES;
+/// each neighbour's own term is added to `out` as its lane comes (lanes in order). Returns
+/// `i`'s sum. Compiled for the vector units the processor has (chosen once at run time);
 /// every version adds the same terms in the same order (no fused multiply-adds), so all give
 /// the same bits.
 #[multiversion::multiversion(targets("x86_64+avx512f", "x86_64+avx2"))]
+#[allow(clippy::too_many_arguments)]
 fn continuity_of<K: Kernel + ?Sized>(
     cells: &CellList,
     kernel: &K,
     f: &RunFields,
     i: usize,
     p: [f64; 3],
-    c: [f64; 10],
+    c: [f64; 12],
     r2max: f64,
+    keep: Option<&[bool]>,
+    out: &Scatter<f64>,
 ) -> f64 {
     let f = &f.trimmed();
     let mut acc = [0.0f64; LANES];
-    cells.for_each_hits(i, p, [f.x, f.y, f.z], r2max, |hits, q| {
+    cells.for_each_hits_after(i, p, [f.x, f.y, f.z], r2max, keep, |hits, q| {
         for (js, live) in hit_chunks(hits) {
             // SAFETY: the hits are below the positions' length, and every field is cut to it.
             let g = |s: &[f64]| unsafe { gather(s, &js) };
-            let fields = [
+            let [xj, yj, zj, vxj, vyj, vzj, volj, rj] = [
                 g(f.x),
                 g(f.y),
                 g(f.z),
@@ -248,46 +261,32 @@ fn continuity_of<K: Kernel + ?Sized>(
                 g(f.volume),
                 g(f.rho),
             ];
-            continuity_chunk(
-                kernel,
-                c,
-                q,
-                fields,
-                // SAFETY: as for `g`.
-                unsafe { gather(f.fluid, &js) },
-                live,
-                &mut acc,
-            );
+            // SAFETY: as for `g`.
+            let fluid = unsafe { gather(f.fluid, &js) };
+            let mut mine = [0.0f64; LANES];
+            let mut theirs = [0.0f64; LANES];
+            for l in 0..LANES {
+                (mine[l], theirs[l]) = continuity_pair(
+                    kernel,
+                    c,
+                    [q[0] - xj[l], q[1] - yj[l], q[2] - zj[l]],
+                    [vxj[l], vyj[l], vzj[l]],
+                    volj[l],
+                    fluid[l],
+                    rj[l],
+                );
+            }
+            for l in 0..LANES {
+                acc[l] += if l < live { mine[l] } else { 0.0 };
+            }
+            for l in 0..live {
+                // SAFETY: a hit is a particle of this row's block or of one its rows may
+                // write (`Fluid::continuity_both`), below the fields' length.
+                unsafe { out.add(js[l], |d| *d += theirs[l]) };
+            }
         }
     });
     lane_sum(&acc)
-}
-
-/// Adds one chunk of gathered hits' continuity terms to the lane sums (lanes from `live` on
-/// switched off). Fields: x, y, z, vx, vy, vz, volume, rho.
-#[inline(always)]
-fn continuity_chunk<K: Kernel + ?Sized>(
-    kernel: &K,
-    c: [f64; 10],
-    q: [f64; 3],
-    f: [[f64; LANES]; 8],
-    fluid: [bool; LANES],
-    live: usize,
-    acc: &mut [f64; LANES],
-) {
-    let [xj, yj, zj, vxj, vyj, vzj, volj, rj] = f;
-    for l in 0..LANES {
-        let t = continuity_term(
-            kernel,
-            c,
-            [q[0] - xj[l], q[1] - yj[l], q[2] - zj[l]],
-            [vxj[l], vyj[l], vzj[l]],
-            volj[l],
-            fluid[l],
-            rj[l],
-        );
-        acc[l] += if l < live { t } else { 0.0 };
-    }
 }
 
 /// One kind of particle's fields gathered in the sorted order, so that a run of candidates
@@ -529,15 +528,16 @@ impl ForceFields<'_> {
     }
 }
 
-/// The force pass's constants: twice the artificial viscosity `alpha h c0`, `eta^2` and the
-/// squared radius.
+/// The force pass's constants: twice the artificial viscosity `alpha h c0`, `eta^2`, the
+/// squared radius and the viscous term's lattice correction.
 struct ForceConstants {
     av2: f64,
     eta2: f64,
     r2max: f64,
+    laplacian: f64,
 }
 
-/// The fluid particle whose acceleration is summed.
+/// The particle whose row of pairs is summed (fluid, or a wall beside the fluid).
 struct ForceParticle {
     p: [f64; 3],
     v: [f64; 3],
@@ -548,93 +548,92 @@ struct ForceParticle {
     visc_scale: f64,
     pressure: f64,
     mu: f64,
+    volume: f64,
+    /// 0 for a fluid particle, 1 for a wall, whose viscosity `mu` (0) is its neighbour's.
+    other_mu: f64,
 }
 
-/// One neighbour's acceleration terms on `i` (see `Fluid::rates_pairs`): symmetric pressure
-/// gradient, Morris viscosity (a wall takes the fluid's viscosity), Monaghan's artificial
-/// viscosity on approaching pairs, for a displacement within the radius and not zero.
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn force_term<K: Kernel + ?Sized>(
-    kernel: &K,
-    k: &ForceConstants,
-    me: &ForceParticle,
-    d: [f64; 3],
-    vol: f64,
-    p_j: f64,
-    mu_j: f64,
-    fluid_j: bool,
-    v_j: [f64; 3],
-    rho_j: f64,
-) -> [f64; 3] {
-    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-    // The kernel's division, 1 / (r^2 + eta^2) and the mean density's division as one (the
-    // divider is the busiest unit in the wide loop): with
-    // `inv = 1 / (den (r^2 + eta^2) (rho_i + rho_j))`, `g = num / den` and so on (r > 0:
-    // the particle itself is not among the hits).
-    let (num, den) = kernel.dw_dr_over_r_parts(r2.sqrt());
-    let r2e = r2 + k.eta2;
-    let rho_sum = me.rho + rho_j;
-    let inv = 1.0 / (den * r2e * rho_sum);
-    let g = num * (r2e * rho_sum) * inv;
-    let inv_r2e = den * rho_sum * inv;
-    let mu_j = if fluid_j { mu_j } else { me.mu };
-    let vij = [me.v[0] - v_j[0], me.v[1] - v_j[1], me.v[2] - v_j[2]];
-    let visc = me.visc_scale * (vol * (me.mu + mu_j)) * r2 * (g * inv_r2e);
-    let vr = vij[0] * d[0] + vij[1] * d[1] + vij[2] * d[2];
-    // Pressure, -V_j (p_i + p_j) / rho_i, and artificial viscosity,
-    // V_j rho_j alpha h c0 min(v_ij . r_ij, 0) / ((r^2 + eta^2) rho_mean), with V_j taken out
-    // and inv_r2e / rho_mean = 2 den inv.
-    let pterm = (me.pressure + p_j) * me.neg_inv_rho;
-    let art = rho_j * k.av2 * vr.min(0.0) * den * inv;
-    let s = (vol * (pterm + art)) * g;
-    [
-        s * d[0] + visc * vij[0],
-        s * d[1] + visc * vij[1],
-        s * d[2] + visc * vij[2],
-    ]
-}
-
-/// Adds one chunk of gathered hits' force terms to the lane sums (lanes from `live` on
-/// switched off). Fields: x, y, z, volume, pressure, viscosity, density.
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn force_chunk<K: Kernel + ?Sized>(
-    kernel: &K,
-    k: &ForceConstants,
-    me: &ForceParticle,
-    q: [f64; 3],
-    f: [[f64; LANES]; 7],
-    fluid: [bool; LANES],
+/// A chunk's gathered neighbours for [`force_pairs`]: displacement `x_i - x_j` (3), volume,
+/// pressure, viscosity, density, velocity, and whether each is fluid.
+struct ForceLanes {
+    d: [[f64; LANES]; 3],
+    vol: [f64; LANES],
+    p: [f64; LANES],
+    mu: [f64; LANES],
+    rho: [f64; LANES],
     v: [[f64; 3]; LANES],
-    live: usize,
-    acc: &mut [[f64; LANES]; 3],
-) {
-    let [xj, yj, zj, volj, pj, muj, rhoj] = f;
+    fluid: [bool; LANES],
+}
+
+/// The acceleration terms of a chunk of pairs on both particles (see `Fluid::rates_pairs`):
+/// symmetric pressure gradient, Morris viscosity (a wall takes the fluid's viscosity),
+/// Monaghan's artificial viscosity on approaching pairs; `i`'s from each `j` and each `j`'s
+/// from `i`, for displacements within the radius and not zero. Returns (i's, j's) per axis.
+/// In three loops over the lanes (the shared factors, then each side): the compiler
+/// vectorises each, and left one loop over the whole term scalar.
+#[inline(always)]
+#[allow(clippy::needless_range_loop)] // lane-indexed loops: the shape the vectoriser takes
+fn force_pairs<K: Kernel + ?Sized>(
+    kernel: &K,
+    k: &ForceConstants,
+    me: &ForceParticle,
+    n: &ForceLanes,
+) -> ([[f64; LANES]; 3], [[f64; LANES]; 3]) {
+    let [dx, dy, dz] = &n.d;
+    let (mut g, mut lap, mut art, mut inv_rho_j) =
+        ([0.0; LANES], [0.0; LANES], [0.0; LANES], [0.0; LANES]);
     for l in 0..LANES {
-        let t = force_term(
-            kernel,
-            k,
-            me,
-            [q[0] - xj[l], q[1] - yj[l], q[2] - zj[l]],
-            volj[l],
-            pj[l],
-            muj[l],
-            fluid[l],
-            v[l],
-            rhoj[l],
-        );
-        let t = if l < live { t } else { [0.0; 3] };
+        let r2 = dx[l] * dx[l] + dy[l] * dy[l] + dz[l] * dz[l];
+        // The kernel's division, 1 / (r^2 + eta^2), the mean density's and 1 / rho_j as one
+        // (the divider is the busiest unit of the pass): with
+        // `x = 1 / (den (r^2 + eta^2) (rho_i + rho_j) rho_j)`, `inv = x rho_j` and so on.
+        let (num, den) = kernel.dw_dr_over_r_parts(r2.sqrt());
+        let r2e = r2 + k.eta2;
+        let rho_sum = me.rho + n.rho[l];
+        let x = 1.0 / (den * r2e * rho_sum * n.rho[l]);
+        let inv = x * n.rho[l];
+        inv_rho_j[l] = x * (den * r2e * rho_sum);
+        g[l] = num * (r2e * rho_sum) * inv;
+        lap[l] = r2 * (g[l] * (den * rho_sum * inv));
+        let v = n.v[l];
+        let vr = (me.v[0] - v[0]) * dx[l] + (me.v[1] - v[1]) * dy[l] + (me.v[2] - v[2]) * dz[l];
+        // Artificial viscosity's factor: V_j rho_j alpha h c0 min(v_ij . r_ij, 0) /
+        // ((r^2 + eta^2) rho_mean) with V_j rho_j taken out (inv_r2e / rho_mean = 2 den inv).
+        art[l] = k.av2 * vr.min(0.0) * den * inv;
+    }
+    // Pressure, -V_j (p_i + p_j) / rho_i, artificial and Morris viscosity on i; on j the
+    // same with i and j swapped (r_ji = -r_ij, v_ji = -v_ij: the same products, of the
+    // opposite sign). A wall takes the fluid's viscosity (a wall row's `mu` is 0 and
+    // `other_mu` 1: exact).
+    let mut mine = [[0.0; LANES]; 3];
+    for l in 0..LANES {
+        let mu_j = if n.fluid[l] { n.mu[l] } else { me.mu };
+        let visc = me.visc_scale * (n.vol[l] * (me.mu + mu_j)) * lap[l];
+        let pp = me.pressure + n.p[l];
+        let s = (n.vol[l] * (pp * me.neg_inv_rho + n.rho[l] * art[l])) * g[l];
         for a in 0..3 {
-            acc[a][l] += t[a];
+            mine[a][l] = s * n.d[a][l] + visc * (me.v[a] - n.v[l][a]);
         }
     }
+    let mut theirs = [[0.0; LANES]; 3];
+    for l in 0..LANES {
+        let mu_i = me.mu + me.other_mu * n.mu[l];
+        let visc = (k.laplacian * inv_rho_j[l]) * (me.volume * (n.mu[l] + mu_i)) * lap[l];
+        let pp = me.pressure + n.p[l];
+        let s = (me.volume * (me.rho * art[l] - pp * inv_rho_j[l])) * g[l];
+        for a in 0..3 {
+            theirs[a][l] = -(s * n.d[a][l] + visc * (me.v[a] - n.v[l][a]));
+        }
+    }
+    (mine, theirs)
 }
 
-/// Acceleration of fluid particle `i` from its neighbours (gravity apart), over the hits of
-/// the radius test gathered [`LANES`] at a time as in `continuity_of`; compiled per
-/// instruction set like it, with the same bits from every version.
+/// Acceleration terms of particle `i`'s pairs with its neighbours after it (gravity apart),
+/// over the hits gathered [`LANES`] at a time as in `continuity_of`, each neighbour's added
+/// to `out` as its lane comes; returns `i`'s sum. Compiled per instruction set like it,
+/// with the same bits from every version.
 #[multiversion::multiversion(targets("x86_64+avx512f", "x86_64+avx2"))]
+#[allow(clippy::too_many_arguments)]
 fn rates_of<K: Kernel + ?Sized>(
     cells: &CellList,
     kernel: &K,
@@ -642,14 +641,16 @@ fn rates_of<K: Kernel + ?Sized>(
     k: &ForceConstants,
     i: usize,
     me: &ForceParticle,
+    keep: Option<&[bool]>,
+    out: &Scatter<[f64; 3]>,
 ) -> [f64; 3] {
     let f = &f.trimmed();
     let mut acc = [[0.0f64; LANES]; 3];
-    cells.for_each_hits(i, me.p, [f.x, f.y, f.z], k.r2max, |hits, q| {
+    cells.for_each_hits_after(i, me.p, [f.x, f.y, f.z], k.r2max, keep, |hits, q| {
         for (js, live) in hit_chunks(hits) {
             // SAFETY: the hits are below the positions' length, and every field is cut to it.
             let g = |s: &[f64]| unsafe { gather(s, &js) };
-            let fields = [
+            let [xj, yj, zj, volj, pj, muj, rhoj] = [
                 g(f.x),
                 g(f.y),
                 g(f.z),
@@ -660,7 +661,35 @@ fn rates_of<K: Kernel + ?Sized>(
             ];
             // SAFETY: as for `g`.
             let (fl, vj) = unsafe { (gather(f.fluid, &js), gather(f.velocity, &js)) };
-            force_chunk(kernel, k, me, q, fields, fl, vj, live, &mut acc);
+            let n = ForceLanes {
+                d: [
+                    std::array::from_fn(|l| q[0] - xj[l]),
+                    std::array::from_fn(|l| q[1] - yj[l]),
+                    std::array::from_fn(|l| q[2] - zj[l]),
+                ],
+                vol: volj,
+                p: pj,
+                mu: muj,
+                rho: rhoj,
+                v: vj,
+                fluid: fl,
+            };
+            let (mine, theirs) = force_pairs(kernel, k, me, &n);
+            for a in 0..3 {
+                for l in 0..LANES {
+                    acc[a][l] += if l < live { mine[a][l] } else { 0.0 };
+                }
+            }
+            for l in 0..live {
+                // SAFETY: as in `continuity_of` (`Fluid::rates_both`).
+                unsafe {
+                    out.add(js[l], |a| {
+                        for (c, a) in a.iter_mut().enumerate() {
+                            *a += theirs[c][l];
+                        }
+                    })
+                };
+            }
         }
     });
     [lane_sum(&acc[0]), lane_sum(&acc[1]), lane_sum(&acc[2])]
@@ -1115,9 +1144,12 @@ impl Fluid {
                 *f = self.is_fluid(parts.phase[i]);
             });
         let volume = &volume[..];
-        if cells.runs_exact() && self.series_covers_support(cells.radius()) {
-            self.continuity_runs(parts, cells, kernel, volume, fluid, &mut out.drho);
-            return;
+        if let (Some(blocks), Some((rho0, b))) = (cells.forward_blocks(), self.one_fluid()) {
+            if self.series_covers_support(cells.radius()) {
+                let w = (volume, &fluid[..], rho0, b);
+                self.continuity_both(parts, cells, kernel, w, &blocks, &mut out.drho);
+                return;
+            }
         }
         self.continuity_pairs(parts, cells, kernel, volume, &mut out.drho);
     }
@@ -1172,18 +1204,32 @@ impl Fluid {
             .all(|p| self.rho0[p] / self.b[p] * g * radius < SERIES_LIMIT)
     }
 
-    /// [`Self::continuity`] over the hits of the radius test on runs of contiguous candidates
-    /// (`continuity_of`): the pair term runs [`LANES`] hits at a time without branches, so the
-    /// compiler can vectorise it. Each lane keeps its own sum and the lanes are added in one
-    /// fixed order, so the result does not depend on the instruction set, the thread count or
-    /// the pass.
-    fn continuity_runs(
+    /// The reference density and EOS stiffness every fluid phase shares (`None` where they
+    /// differ): a pair's terms for both particles take them from either side.
+    fn one_fluid(&self) -> Option<(f64, f64)> {
+        let mut fluid = (0..self.rho0.len()).filter(|&p| self.is_fluid[p]);
+        let first = fluid.next()?;
+        let (rho0, b) = (self.rho0[first], self.b[first]);
+        fluid
+            .all(|p| self.rho0[p] == rho0 && self.b[p] == b)
+            .then_some((rho0, b))
+    }
+
+    /// [`Self::continuity`] over each pair once (`continuity_of`): the rows of the
+    /// [`CellList::forward_blocks`] take their hits after them, and a pair's terms for both
+    /// particles come from one evaluation (half the radius tests and pair terms of a
+    /// particle-by-particle sum). Rows of walls beside the fluid give their fluid
+    /// neighbours' terms; walls get zero. The pair term runs [`LANES`] hits at a time
+    /// without branches; each lane keeps its own sum, the lanes are added in one fixed
+    /// order, and the blocks' colours fix the order in which each particle's terms arrive,
+    /// so the result depends on neither the instruction set nor the thread count.
+    fn continuity_both(
         &self,
         parts: &Particles,
         cells: &CellList,
         kernel: &(impl Kernel + ?Sized),
-        volume: &[f64],
-        fluid: &[bool],
+        (volume, fluid, rho0, b): (&[f64], &[bool], f64, f64),
+        blocks: &[Vec<std::ops::Range<usize>>],
         drho: &mut [f64],
     ) {
         let dh2 = 2.0 * self.delta * self.h * self.c0;
@@ -1199,32 +1245,54 @@ impl Fluid {
             volume,
             fluid,
         };
-        let (vxs, vys, vzs, rhos) = (fields.vx, fields.vy, fields.vz, fields.rho);
         let gr = self.gravity;
-        drho.par_iter_mut().enumerate().for_each(|(i, drho)| {
-            let phase = parts.phase[i] as usize;
-            if !self.is_fluid[phase] {
-                *drho = 0.0;
+        drho.fill(0.0);
+        let out = Scatter::new(drho);
+        coloured_rows(blocks, |i| {
+            let fi = fluid[i];
+            if !fi && !cells.meets_other_phases(i) {
                 return;
             }
-            let rho_i = rhos[i];
-            let (vxi, vyi, vzi) = (vxs[i], vys[i], vzs[i]);
-            let rho0 = self.rho0[phase];
-            let rho0_over_b = rho0 / self.b[phase];
+            let vol_i = volume[i];
             let c = [
-                rho_i,
-                vxi,
-                vyi,
-                vzi,
+                parts.rho[i],
+                parts.vx[i],
+                parts.vy[i],
+                parts.vz[i],
                 rho0,
-                rho0_over_b,
+                rho0 / b,
                 dh2,
                 gr[0],
                 gr[1],
                 gr[2],
+                if fi { vol_i } else { 0.0 },
+                vol_i,
             ];
-            *drho = continuity_of(cells, kernel, &fields, i, parts.position(i), c, r2max);
+            // A wall's row: its fluid neighbours only.
+            let keep = (!fi).then_some(fluid);
+            let own = continuity_of(
+                cells,
+                kernel,
+                &fields,
+                i,
+                parts.position(i),
+                c,
+                r2max,
+                keep,
+                &out,
+            );
+            if fi {
+                // SAFETY: `i` is this row's own particle.
+                unsafe { out.add(i, |d| *d += own) };
+            }
         });
+        drho.par_iter_mut()
+            .zip(fluid.par_iter())
+            .for_each(|(d, &f)| {
+                if !f {
+                    *d = 0.0;
+                }
+            });
     }
 
     /// Particle shifting displacement per unit of `A h |v| dt`: `-grad C` for fluid particles
@@ -1276,20 +1344,22 @@ impl Fluid {
         out: &mut FluidRates,
     ) {
         out.resize(parts.len());
-        if cells.runs_exact() {
-            self.rates_runs(parts, cells, kernel, wall, &mut out.accel);
+        if let Some(blocks) = cells.forward_blocks() {
+            self.rates_both(parts, cells, kernel, wall, &blocks, &mut out.accel);
             return;
         }
         self.rates_pairs(parts, cells, kernel, wall, &mut out.accel);
     }
 
-    /// [`Self::rates`] over the radius test's hits, [`LANES`] at a time (see `continuity_runs`).
-    fn rates_runs(
+    /// [`Self::rates`] over each pair once, [`LANES`] hits at a time (`rates_of`; see
+    /// `continuity_both`).
+    fn rates_both(
         &self,
         parts: &Particles,
         cells: &CellList,
         kernel: &(impl Kernel + ?Sized),
         wall: &WallState,
+        blocks: &[Vec<std::ops::Range<usize>>],
         accel: &mut [[f64; 3]],
     ) {
         let f = ForceFields {
@@ -1307,28 +1377,57 @@ impl Fluid {
             av2: 2.0 * self.alpha * self.h * self.c0,
             eta2: self.eta2,
             r2max: cells.radius() * cells.radius(),
+            laplacian: self.laplacian_scale,
         };
-        accel.par_iter_mut().enumerate().for_each(|(i, acc)| {
-            if !self.is_fluid[parts.phase[i] as usize] {
-                *acc = [0.0; 3];
+        accel.fill([0.0; 3]);
+        let out = Scatter::new(accel);
+        coloured_rows(blocks, |i| {
+            let fi = wall.fluid[i];
+            if !fi && !cells.meets_other_phases(i) {
                 return;
             }
+            // A wall's row: its state as its fluid neighbours see it (mirrored velocity,
+            // extrapolated pressure, the density of that pressure).
+            let (v, rho) = if fi {
+                (parts.velocity(i), parts.rho[i])
+            } else {
+                (wall.velocity[i], wall.density[i])
+            };
             let own = ForceParticle {
                 p: parts.position(i),
-                v: parts.velocity(i),
-                rho: parts.rho[i],
-                neg_inv_rho: -1.0 / parts.rho[i],
-                visc_scale: self.laplacian_scale / parts.rho[i],
+                v,
+                rho,
+                neg_inv_rho: -1.0 / rho,
+                visc_scale: self.laplacian_scale / rho,
                 pressure: wall.pressure[i],
-                mu: wall.viscosity[i],
+                mu: if fi { wall.viscosity[i] } else { 0.0 },
+                volume: wall.volume[i],
+                other_mu: if fi { 0.0 } else { 1.0 },
             };
-            let a = rates_of(cells, kernel, &f, &k, i, &own);
-            *acc = [
-                a[0] + self.gravity[0],
-                a[1] + self.gravity[1],
-                a[2] + self.gravity[2],
-            ];
+            let keep = (!fi).then_some(&wall.fluid[..]);
+            let a = rates_of(cells, kernel, &f, &k, i, &own, keep, &out);
+            if fi {
+                // SAFETY: `i` is this row's own particle.
+                unsafe {
+                    out.add(i, |acc| {
+                        for (acc, a) in acc.iter_mut().zip(a) {
+                            *acc += a;
+                        }
+                    })
+                };
+            }
         });
+        let gravity = self.gravity;
+        accel
+            .par_iter_mut()
+            .zip(wall.fluid.par_iter())
+            .for_each(|(a, &f)| {
+                *a = if f {
+                    [a[0] + gravity[0], a[1] + gravity[1], a[2] + gravity[2]]
+                } else {
+                    [0.0; 3]
+                };
+            });
     }
 
     /// [`Self::rates`] pair by pair, where pairs need the minimum image one by one.
@@ -1496,6 +1595,8 @@ mod tests {
         cells.track_motion(true);
         cells.sort(&mut parts);
         assert!(cells.runs_exact() && fluid.series_covers_support(cells.radius()));
+        // Each pair once (`continuity_both`, `rates_both`) against pair by pair.
+        assert!(cells.forward_blocks().is_some() && fluid.one_fluid().is_some());
         let mut volume = Vec::new();
         let mut rates = FluidRates::default();
         let mut is_fluid = Vec::new();
@@ -1564,6 +1665,78 @@ mod tests {
             worst / scale
         );
         assert!(scale > 1.0 && worst <= 1e-12 * scale);
+    }
+
+    #[test]
+    fn each_pair_once_gives_the_same_bits_whatever_the_thread_count() {
+        // Enough particles for the blocks to run in parallel (more than a chunk), stirred, a
+        // wall beside the fluid: density rates and accelerations on 1, 2 and 3 threads.
+        let src = "[simulation]\ndimension = 3\ndx = 0.004\nend_time = 1.0\nfluid_dynamics = true\n\
+                   sound_speed = 20.0\ngravity = [0.0, -3.0, -9.81]\ndensity_diffusion = 0.1\n\
+                   artificial_viscosity = 0.1\n\
+                   kernel = \"cubic_spline\"\nh_factor = 1.7320508075688772\n\
+                   [domain]\nlo = [-0.015, -0.015, -0.015]\nhi = [0.1, 0.1, 0.1]\n\
+                   [[phase]]\nname = \"water\"\ntype = \"FLUID\"\nrho_0 = 1000.0\ntemp_0 = 300.0\nheat_cap = 4180.0\nheat_cond = 0.6\ndyn_visc = 0.001\n\
+                   [[phase]]\nname = \"tank\"\ntype = \"WALL\"\nrho_0 = 7850.0\ntemp_0 = 300.0\nheat_cap = 470.0\nheat_cond = 45.0\n\
+                   [[region]]\nphase = \"water\"\nshape = \"box\"\nlo = [0.0, 0.0, 0.0]\nhi = [0.08, 0.08, 0.06]\n\
+                   [[region]]\nphase = \"tank\"\nshape = \"box\"\nlo = [-0.015, -0.015, -0.015]\nhi = [0.1, 0.1, 0.0]\n";
+        let case = Case::from_toml(src, "case.toml", Path::new(".")).unwrap();
+        let fluid = Fluid::new(&case).unwrap();
+        let mut parts = crate::geometry::generate(&case).unwrap();
+        assert!(parts.len() > 2 * crate::parallel::CHUNK, "{}", parts.len());
+        for i in 0..parts.len() {
+            let s = (i as f64 * 0.618).fract();
+            if fluid.is_fluid(parts.phase[i]) {
+                parts.vx[i] = s - 0.5;
+                parts.vy[i] = 0.3 * (i as f64 * 0.37).sin();
+                parts.vz[i] = -0.2 * s;
+                parts.rho[i] *= 1.0 + 0.01 * (i as f64 * 0.11).cos();
+            }
+        }
+        let kernel = crate::kernel::make(case.simulation.kernel, case.simulation.h(), 3);
+        let mut cells = CellList::new(&case.domain, 3, kernel.support());
+        cells.track_motion(true);
+        cells.sort(&mut parts);
+        let blocks = cells.forward_blocks().expect("no periodic axis");
+        assert!(blocks.iter().filter(|c| c.len() > 1).count() > 3);
+        let run = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| {
+                    let (mut volume, mut is_fluid) = (Vec::new(), Vec::new());
+                    let mut rates = FluidRates::default();
+                    fluid.continuity(
+                        &parts,
+                        &cells,
+                        &kernel,
+                        &mut volume,
+                        &mut is_fluid,
+                        &mut rates,
+                    );
+                    let mut wall = WallState::default();
+                    fluid.wall_state(&parts, &cells, &kernel, &WallMotion::default(), &mut wall);
+                    let drho = rates.drho.clone();
+                    fluid.rates(&parts, &cells, &kernel, &wall, &mut rates);
+                    (drho, rates.accel)
+                })
+        };
+        let (drho, accel) = run(1);
+        assert!(drho.iter().any(|d| d.abs() > 1.0));
+        for threads in [2, 3] {
+            let (d, a) = run(threads);
+            assert!(
+                d.iter().zip(&drho).all(|(x, y)| x.to_bits() == y.to_bits()),
+                "density rates on {threads} threads"
+            );
+            assert!(
+                a.iter()
+                    .zip(&accel)
+                    .all(|(x, y)| (0..3).all(|k| x[k].to_bits() == y[k].to_bits())),
+                "accelerations on {threads} threads"
+            );
+        }
     }
 
     #[test]
