@@ -58,6 +58,12 @@ fn interface_weight(
     phase: u16,
     i: usize,
 ) -> Option<(f64, bool)> {
+    if !cells.meets_other_phases(i) {
+        // No other phase within the radius plus the skin at the last sort, so none within
+        // the radius now (the search covers half a skin of motion): the full search of
+        // every particle away from the interface was most of a moving case's reading.
+        return None;
+    }
     let mine = parts.phase[i] == phase;
     let mut g = [0.0; 3];
     let mut touches = false;

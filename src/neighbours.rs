@@ -783,7 +783,14 @@ impl CellList {
         if let Some(k) = keep {
             assert_eq!(k.len(), xs.len());
         }
-        for (range, sh) in self.runs(i) {
+        let mut runs = self.runs(i);
+        if from > i {
+            // The rows before the particle's own hold only candidates before it (no image
+            // shifts: `for_each_hits_after`): the walk starts at its own row.
+            let c = self.sorted_cell(i);
+            (runs.y, runs.z) = (c[1].min(SUB), c[2].min(SUB));
+        }
+        for (range, sh) in runs {
             if range.end <= from {
                 continue;
             }

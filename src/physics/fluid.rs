@@ -146,6 +146,16 @@ fn hydrostatic_ratio(x: f64) -> f64 {
     }
 }
 
+/// [`hydrostatic_series`] at `x` and at `-x` from one evaluation of its odd and even parts
+/// (`S(x) = odd + even`, `S(-x) = even - odd`): the two sides of a pair.
+#[inline(always)]
+fn hydrostatic_series_pm(x: f64) -> (f64, f64) {
+    let x2 = x * x;
+    let odd = x * (1.0 / 7.0 + x2 * (13.0 / 343.0 + x2 * (351.0 / 16807.0)));
+    let even = x2 * (-3.0 / 49.0 + x2 * (-65.0 / 2401.0 + x2 * (-1989.0 / 117649.0)));
+    (even + odd, even - odd)
+}
+
 /// `|x|` below which [`hydrostatic_series`] is exact to 1e-13 (relative).
 const SERIES_LIMIT: f64 = 1e-2;
 
@@ -217,8 +227,8 @@ fn continuity_pair<K: Kernel + ?Sized>(
     let g = k.dw_dr_over_r(r2.sqrt());
     let vr = (vxi - v[0]) * d[0] + (vyi - v[1]) * d[1] + (vzi - v[2]) * d[2];
     let gd = gx * d[0] + gy * d[1] + gz * d[2];
-    let hydro_i = rho0 * hydrostatic_series(-rob * gd);
-    let hydro_j = rho0 * hydrostatic_series(rob * gd);
+    let (si, sj) = hydrostatic_series_pm(-rob * gd);
+    let (hydro_i, hydro_j) = (rho0 * si, rho0 * sj);
     (
         g * (rho_i * vol * vr - dh2 * dv * ((rho_j - rho_i) - hydro_i)),
         g * (rho_j * vol_i * vr - dh2 * dvi * ((rho_i - rho_j) - hydro_j)),
@@ -1788,6 +1798,14 @@ mod tests {
             // The power is itself off by the rounding of `1 + x` (1.1e-16), hence the floor.
             let exact = (1.0f64 + x).powf(1.0 / 7.0) - 1.0;
             let got = hydrostatic_ratio(x);
+            // And both signs from one evaluation, as the pair terms take them.
+            // Against expm1(ln_1p(x) / 7), accurate to the last bits of the result itself.
+            let (plus, minus) = hydrostatic_series_pm(x);
+            let root = |x: f64| (x.ln_1p() / 7.0).exp_m1();
+            if x.abs() < SERIES_LIMIT {
+                assert!((plus - root(x)).abs() <= 1e-13 * root(x).abs(), "{x}");
+                assert!((minus - root(-x)).abs() <= 1e-13 * root(-x).abs(), "{x}");
+            }
             assert!(
                 (got - exact).abs() <= 1e-12 * exact.abs() + 1e-16,
                 "{x}: {got} vs {exact}"
