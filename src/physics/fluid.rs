@@ -1575,20 +1575,24 @@ mod tests {
         assert_eq!([parts.vx[c], parts.vy[c], parts.vz[c]], [0.0, 0.0, -0.2]);
     }
 
-    #[test]
-    fn continuity_wall_states_and_forces_over_runs_match_the_pair_by_pair_sums() {
-        // A 3D column of fluid beside a wall, stirred and compressed unevenly, with gravity:
-        // the vectorised run pass and the pair loop agree to round-off.
-        let src = "[simulation]\ndimension = 3\ndx = 0.01\nend_time = 1.0\nfluid_dynamics = true\n\
-                   sound_speed = 20.0\ngravity = [0.0, -3.0, -9.81]\ndensity_diffusion = 0.1\n\
-                   artificial_viscosity = 0.1\n\
-                   kernel = \"cubic_spline\"\nh_factor = 1.7320508075688772\n\
-                   [domain]\nlo = [-0.03, -0.03, -0.03]\nhi = [0.1, 0.1, 0.1]\n\
-                   [[phase]]\nname = \"water\"\ntype = \"FLUID\"\nrho_0 = 1000.0\ntemp_0 = 300.0\nheat_cap = 4180.0\nheat_cond = 0.6\ndyn_visc = 0.001\n\
-                   [[phase]]\nname = \"tank\"\ntype = \"WALL\"\nrho_0 = 7850.0\ntemp_0 = 300.0\nheat_cap = 470.0\nheat_cond = 45.0\n\
-                   [[region]]\nphase = \"water\"\nshape = \"box\"\nlo = [0.0, 0.0, 0.0]\nhi = [0.08, 0.08, 0.06]\n\
-                   [[region]]\nphase = \"tank\"\nshape = \"box\"\nlo = [-0.03, -0.03, -0.03]\nhi = [0.1, 0.1, 0.0]\n";
-        let case = Case::from_toml(src, "case.toml", Path::new(".")).unwrap();
+    /// A 3D column of water on a tank floor (spacing `dx`, the floor from `-wall` down to
+    /// its face), stirred and compressed unevenly, with gravity, sorted into tracked cells.
+    fn stirred_column(
+        dx: f64,
+        wall: f64,
+    ) -> (Fluid, Particles, crate::kernel::AnyKernel, CellList) {
+        let src = format!(
+            "[simulation]\ndimension = 3\ndx = {dx}\nend_time = 1.0\nfluid_dynamics = true\n\
+             sound_speed = 20.0\ngravity = [0.0, -3.0, -9.81]\ndensity_diffusion = 0.1\n\
+             artificial_viscosity = 0.1\n\
+             kernel = \"cubic_spline\"\nh_factor = 1.7320508075688772\n\
+             [domain]\nlo = [-{wall}, -{wall}, -{wall}]\nhi = [0.1, 0.1, 0.1]\n\
+             [[phase]]\nname = \"water\"\ntype = \"FLUID\"\nrho_0 = 1000.0\ntemp_0 = 300.0\nheat_cap = 4180.0\nheat_cond = 0.6\ndyn_visc = 0.001\n\
+             [[phase]]\nname = \"tank\"\ntype = \"WALL\"\nrho_0 = 7850.0\ntemp_0 = 300.0\nheat_cap = 470.0\nheat_cond = 45.0\n\
+             [[region]]\nphase = \"water\"\nshape = \"box\"\nlo = [0.0, 0.0, 0.0]\nhi = [0.08, 0.08, 0.06]\n\
+             [[region]]\nphase = \"tank\"\nshape = \"box\"\nlo = [-{wall}, -{wall}, -{wall}]\nhi = [0.1, 0.1, 0.0]\n"
+        );
+        let case = Case::from_toml(&src, "case.toml", Path::new(".")).unwrap();
         let fluid = Fluid::new(&case).unwrap();
         let mut parts = crate::geometry::generate(&case).unwrap();
         for i in 0..parts.len() {
@@ -1604,6 +1608,14 @@ mod tests {
         let mut cells = CellList::new(&case.domain, 3, kernel.support());
         cells.track_motion(true);
         cells.sort(&mut parts);
+        (fluid, parts, kernel, cells)
+    }
+
+    #[test]
+    fn continuity_wall_states_and_forces_over_runs_match_the_pair_by_pair_sums() {
+        // A 3D column of fluid beside a wall, stirred and compressed unevenly, with gravity:
+        // the vectorised pass (each pair once) and the pair loop agree to round-off.
+        let (fluid, parts, kernel, cells) = stirred_column(0.01, 0.03);
         assert!(cells.runs_exact() && fluid.series_covers_support(cells.radius()));
         // Each pair once (`continuity_both`, `rates_both`) against pair by pair.
         assert!(cells.forward_blocks().is_some() && fluid.one_fluid().is_some());
@@ -1681,32 +1693,8 @@ mod tests {
     fn each_pair_once_gives_the_same_bits_whatever_the_thread_count() {
         // Enough particles for the blocks to run in parallel (more than a chunk), stirred, a
         // wall beside the fluid: density rates and accelerations on 1, 2 and 3 threads.
-        let src = "[simulation]\ndimension = 3\ndx = 0.004\nend_time = 1.0\nfluid_dynamics = true\n\
-                   sound_speed = 20.0\ngravity = [0.0, -3.0, -9.81]\ndensity_diffusion = 0.1\n\
-                   artificial_viscosity = 0.1\n\
-                   kernel = \"cubic_spline\"\nh_factor = 1.7320508075688772\n\
-                   [domain]\nlo = [-0.015, -0.015, -0.015]\nhi = [0.1, 0.1, 0.1]\n\
-                   [[phase]]\nname = \"water\"\ntype = \"FLUID\"\nrho_0 = 1000.0\ntemp_0 = 300.0\nheat_cap = 4180.0\nheat_cond = 0.6\ndyn_visc = 0.001\n\
-                   [[phase]]\nname = \"tank\"\ntype = \"WALL\"\nrho_0 = 7850.0\ntemp_0 = 300.0\nheat_cap = 470.0\nheat_cond = 45.0\n\
-                   [[region]]\nphase = \"water\"\nshape = \"box\"\nlo = [0.0, 0.0, 0.0]\nhi = [0.08, 0.08, 0.06]\n\
-                   [[region]]\nphase = \"tank\"\nshape = \"box\"\nlo = [-0.015, -0.015, -0.015]\nhi = [0.1, 0.1, 0.0]\n";
-        let case = Case::from_toml(src, "case.toml", Path::new(".")).unwrap();
-        let fluid = Fluid::new(&case).unwrap();
-        let mut parts = crate::geometry::generate(&case).unwrap();
+        let (fluid, parts, kernel, cells) = stirred_column(0.004, 0.015);
         assert!(parts.len() > 2 * crate::parallel::CHUNK, "{}", parts.len());
-        for i in 0..parts.len() {
-            let s = (i as f64 * 0.618).fract();
-            if fluid.is_fluid(parts.phase[i]) {
-                parts.vx[i] = s - 0.5;
-                parts.vy[i] = 0.3 * (i as f64 * 0.37).sin();
-                parts.vz[i] = -0.2 * s;
-                parts.rho[i] *= 1.0 + 0.01 * (i as f64 * 0.11).cos();
-            }
-        }
-        let kernel = crate::kernel::make(case.simulation.kernel, case.simulation.h(), 3);
-        let mut cells = CellList::new(&case.domain, 3, kernel.support());
-        cells.track_motion(true);
-        cells.sort(&mut parts);
         let blocks = cells.forward_blocks().expect("no periodic axis");
         assert!(blocks.iter().filter(|c| c.len() > 1).count() > 3);
         let run = |threads: usize| {
