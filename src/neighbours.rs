@@ -878,17 +878,18 @@ impl CellList {
             }
             lo
         };
-        let [_, ny, nz] = self.n;
+        let ny = self.n[1];
         let mut colours = vec![Vec::new(); COLOURS];
-        for z in 0..nz {
-            for b in 0..ny.div_ceil(SUB) {
-                let lo = first(self.key([0, b * SUB, z]));
-                // The next band's first cell (the next plane's after the last band).
-                let hi = first(self.key([0, ((b + 1) * SUB).min(ny), z]));
-                if lo < hi {
-                    colours[(z % (SUB + 1)) * 3 + b % 3].push(lo..hi);
-                }
-            }
+        // From block to occupied block (a sparse grid may have far more planes and rows than
+        // particles): each block ends before the next band's first cell (the next plane's
+        // after the last band).
+        let mut lo = 0;
+        while lo < n {
+            let [_, y, z] = self.sorted_cell(lo);
+            let b = y / SUB;
+            let hi = first(self.key([0, ((b + 1) * SUB).min(ny), z]));
+            colours[(z % (SUB + 1)) * 3 + b % 3].push(lo..hi);
+            lo = hi;
         }
         Some(colours)
     }
@@ -1054,16 +1055,15 @@ mod tests {
     fn forward_blocks_find_each_pair_once_and_a_colour_never_writes_one_particle_twice() {
         // A jittered 3D cloud (and a 2D one), moved within half the skin after the sort, as
         // a moving case's particles are between sorts.
-        for dim in [3, 2] {
+        // The cloud alone in a domain 30 times as wide: a sparse grid, whose planes and rows
+        // are mostly empty.
+        for (dim, sparse) in [(3, false), (2, false), (3, true)] {
             let mut rng = fastrand::Rng::with_seed(11 + dim as u64);
             let (dx, n) = (0.1, if dim == 3 { 12 } else { 40 });
+            let wide = if sparse { 30.0 } else { 1.0 } * n as f64 * dx;
             let domain = Domain {
                 lo: [0.0; 3],
-                hi: [
-                    n as f64 * dx,
-                    n as f64 * dx,
-                    if dim == 3 { n as f64 * dx } else { 0.0 },
-                ],
+                hi: [wide, wide, if dim == 3 { wide } else { 0.0 }],
                 periodic: [false; 3],
             };
             let mut p = Particles {
@@ -1093,6 +1093,7 @@ mod tests {
                 }
             }
             assert!(!cells.refresh(&mut p));
+            assert_eq!(matches!(cells.cells, Cells::Sparse { .. }), sparse);
             let blocks = cells.forward_blocks().unwrap();
             let mut row_of = vec![usize::MAX; p.len()];
             let mut found = std::collections::HashSet::new();
