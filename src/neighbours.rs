@@ -851,9 +851,9 @@ impl CellList {
     /// Particles in blocks for passes that add each pair's terms to both particles
     /// ([`Self::for_each_hits_after`]), grouped in [`COLOURS`] colours: rows of one block run
     /// in order on one thread, blocks of one colour in parallel, colours one after another.
-    /// A block is the particles of one plane of cells (z, the slowest axis of the sorted
-    /// order; y in 2D, where z has one plane) and `SUB` rows of cells in it, contiguous in
-    /// the sorted order. A pair is found from its first particle, whose cell comes first in
+    /// A block is the particles of `SUB` rows of cells (along y) in one plane of cells
+    /// (along z, the slowest axis of the sorted order; a 2D grid is one plane), contiguous
+    /// in the sorted order. A pair is found from its first particle, whose cell comes first in
     /// the order: its second lies at most `SUB` planes further and `SUB` rows either way
     /// (the same plane: rows after). So a block's terms land in planes `z..=z + SUB` and in
     /// its own band of rows and the two beside it, and blocks of one colour (planes `SUB + 1`
