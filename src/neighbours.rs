@@ -219,6 +219,8 @@ pub struct CellList {
     /// Cell of each particle at the last sort: the search starts from it.
     /// (Its index in a dense grid, its slot in a sparse one: 4 bytes a particle, not a key's 8.)
     cell_of_particle: Vec<u32>,
+    /// [`Self::forward_blocks`] of the last sort (empty with a periodic axis).
+    blocks: Vec<Vec<std::ops::Range<usize>>>,
 }
 
 /// The distinct neighbour cell coordinates of cell coordinate `c` along one axis of `n`
@@ -335,6 +337,7 @@ impl CellList {
             sorts: 0,
             mixed: Vec::new(),
             cell_of_particle: Vec::new(),
+            blocks: Vec::new(),
         }
     }
 
@@ -464,6 +467,7 @@ impl CellList {
         }
         drop(cells);
         self.cell_of_particle = of_particle;
+        self.blocks = self.find_blocks();
         self.mixed.clear();
         self.reference.clear();
         if self.track {
@@ -624,9 +628,16 @@ impl CellList {
     /// particles by it).
     #[inline]
     fn sorted_key(&self, i: usize) -> u64 {
+        self.key_of(self.cell_of_particle[i])
+    }
+
+    /// The key of a `cell_of_particle` entry: the cell's index in a dense grid, its slot's
+    /// key in a sparse one.
+    #[inline]
+    fn key_of(&self, cell: u32) -> u64 {
         match &self.cells {
-            Cells::Dense { .. } => self.cell_of_particle[i] as u64,
-            Cells::Sparse { keys, .. } => keys[self.cell_of_particle[i] as usize],
+            Cells::Dense { .. } => cell as u64,
+            Cells::Sparse { keys, .. } => keys[cell as usize],
         }
     }
 
@@ -705,8 +716,8 @@ impl CellList {
     /// hit `j`'s displacement is `q - x_j`, and every hit is below `pos[0].len()`. The radius
     /// test runs [`LANES`] candidates at a time without branches and appends the hits'
     /// indices; a pair term then runs over hits only (about a quarter of the candidates in 3D)
-    /// instead of over whole runs with the misses switched off. Inlined into the calling pass, so it is compiled for that pass's vector
-    /// units. Requires [`Self::runs_exact`].
+    /// instead of over whole runs with the misses switched off. Inlined into the calling pass,
+    /// so it is compiled for that pass's vector units. Requires [`Self::runs_exact`].
     #[inline(always)]
     pub fn for_each_hits(
         &self,
@@ -736,7 +747,7 @@ impl CellList {
         r2min: f64,
         flush: impl FnMut(&[u32], [f64; 3]),
     ) {
-        self.hits_walk(i, p, pos, r2max, select, r2min, 0, None, flush)
+        self.hits_walk(i, p, pos, r2max, select, r2min, false, None, flush)
     }
 
     /// [`Self::for_each_hits`] over the candidates after `i` only (`j > i`), and with `keep`
@@ -754,11 +765,11 @@ impl CellList {
         keep: Option<&[bool]>,
         flush: impl FnMut(&[u32], [f64; 3]),
     ) {
-        self.hits_walk(i, p, pos, r2max, |r| r, 0.0, i + 1, keep, flush)
+        self.hits_walk(i, p, pos, r2max, |r| r, 0.0, true, keep, flush)
     }
 
-    /// The walk of [`Self::for_each_hits_in`] over the candidates from sorted index `from`
-    /// on (before the selection map), and of those only the ones `keep` marks.
+    /// The walk of [`Self::for_each_hits_in`], with `after` over the candidates after `i`
+    /// only (before the selection map), and of those only the ones `keep` marks.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     fn hits_walk(
@@ -769,7 +780,7 @@ impl CellList {
         r2max: f64,
         select: impl Fn(std::ops::Range<usize>) -> std::ops::Range<usize>,
         r2min: f64,
-        from: usize,
+        after: bool,
         keep: Option<&[bool]>,
         mut flush: impl FnMut(&[u32], [f64; 3]),
     ) {
@@ -784,7 +795,8 @@ impl CellList {
             assert_eq!(k.len(), xs.len());
         }
         let mut runs = self.runs(i);
-        if from > i {
+        let from = if after { i + 1 } else { 0 };
+        if after {
             // The rows before the particle's own hold only candidates before it (no image
             // shifts: `for_each_hits_after`): the walk starts at its own row.
             let c = self.sorted_cell(i);
@@ -858,40 +870,36 @@ impl CellList {
     /// (the same plane: rows after). So a block's terms land in planes `z..=z + SUB` and in
     /// its own band of rows and the two beside it, and blocks of one colour (planes `SUB + 1`
     /// apart, or bands 3 apart) never write the same particle: each particle's sums are
-    /// added in one order, whatever the thread count. `None` where candidates carry image
-    /// shifts (a periodic axis) or [`Self::runs_exact`] does not hold.
-    pub fn forward_blocks(&self) -> Option<Vec<Vec<std::ops::Range<usize>>>> {
-        if !self.runs_exact() || self.periodic.iter().any(|&p| p) {
-            return None;
+    /// added in one order, whatever the thread count. Found once per sort (the cells the
+    /// blocks follow change only there). `None` where candidates carry image shifts (a
+    /// periodic axis) or [`Self::runs_exact`] does not hold.
+    pub fn forward_blocks(&self) -> Option<&[Vec<std::ops::Range<usize>>]> {
+        (self.runs_exact() && !self.periodic.iter().any(|&p| p)).then_some(&self.blocks[..])
+    }
+
+    /// The blocks of [`Self::forward_blocks`] for the cells of the sort just done, from
+    /// occupied block to occupied block (a sparse grid may have far more planes and rows than
+    /// particles): each ends before the next band's first cell (the next plane's after the
+    /// last band).
+    fn find_blocks(&self) -> Vec<Vec<std::ops::Range<usize>>> {
+        if self.periodic.iter().any(|&p| p) {
+            return Vec::new();
         }
-        let n = self.cell_of_particle.len();
-        // First particle whose sorted cell's key is at least `key`.
-        let first = |key: u64| {
-            let (mut lo, mut hi) = (0, n);
-            while lo < hi {
-                let mid = (lo + hi) / 2;
-                if self.sorted_key(mid) < key {
-                    lo = mid + 1;
-                } else {
-                    hi = mid;
-                }
-            }
-            lo
-        };
-        let ny = self.n[1];
+        let (n, ny) = (self.cell_of_particle.len(), self.n[1]);
         let mut colours = vec![Vec::new(); COLOURS];
-        // From block to occupied block (a sparse grid may have far more planes and rows than
-        // particles): each block ends before the next band's first cell (the next plane's
-        // after the last band).
         let mut lo = 0;
         while lo < n {
             let [_, y, z] = self.sorted_cell(lo);
             let b = y / SUB;
-            let hi = first(self.key([0, ((b + 1) * SUB).min(ny), z]));
+            let next = self.key([0, ((b + 1) * SUB).min(ny), z]);
+            // Keys ascend with the sorted index.
+            let hi = self
+                .cell_of_particle
+                .partition_point(|&c| self.key_of(c) < next);
             colours[(z % (SUB + 1)) * 3 + b % 3].push(lo..hi);
             lo = hi;
         }
-        Some(colours)
+        colours
     }
 
     /// Whether [`Self::runs`] may be used: each candidate's displacement is then
@@ -1000,6 +1008,7 @@ impl CellList {
             + self.cell_of_particle.capacity() * 4
             + self.reference.capacity() * 24
             + self.mixed.capacity()
+            + self.blocks.iter().map(|c| c.capacity() * 16).sum::<usize>()
     }
 }
 

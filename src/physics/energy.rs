@@ -1114,9 +1114,9 @@ struct FlowParticle {
 }
 
 /// `(in own phase, from other phases)`: one neighbour's `a_ij (T_j - T_i)` (a hit of the
-/// radius test: within the radius, not at `i`'s position). `a_ij` is [`pair_coefficient`]'s with its four divisions (the
-/// kernel's, the `eta` regularisation's, masses over densities and the harmonic mean of the
-/// conductivities) as one, `4 m_i m_j k_i k_j (-r^2 dW/dr / r) c / (rho_i rho_j (k_i + k_j)
+/// radius test: within the radius, not at `i`'s position). `a_ij` is [`pair_coefficient`]'s
+/// with its four divisions (the kernel's, the `eta` regularisation's, masses over densities
+/// and the harmonic mean of the conductivities) as one, `4 m_i m_j k_i k_j (-r^2 dW/dr / r) c / (rho_i rho_j (k_i + k_j)
 /// (r^2 + eta^2))`: the same to round-off, and still symmetric in i and j bit for bit (every
 /// factor is).
 #[inline(always)]

@@ -1157,7 +1157,7 @@ impl Fluid {
         if let (Some(blocks), Some((rho0, b))) = (cells.forward_blocks(), self.one_fluid()) {
             if self.series_covers_support(cells.radius()) {
                 let w = (volume, &fluid[..], rho0, b);
-                self.continuity_both(parts, cells, kernel, w, &blocks, &mut out.drho);
+                self.continuity_both(parts, cells, kernel, w, blocks, &mut out.drho);
                 return;
             }
         }
@@ -1355,7 +1355,7 @@ impl Fluid {
     ) {
         out.resize(parts.len());
         if let Some(blocks) = cells.forward_blocks() {
-            self.rates_both(parts, cells, kernel, wall, &blocks, &mut out.accel);
+            self.rates_both(parts, cells, kernel, wall, blocks, &mut out.accel);
             return;
         }
         self.rates_pairs(parts, cells, kernel, wall, &mut out.accel);
